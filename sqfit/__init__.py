@@ -1,0 +1,12 @@
+"""sqfit: people and articulated objects as trees of superquadrics, fitted to
+one RGB image by classical optimisation."""
+
+__version__ = "0.1.0"
+
+from .geometry.camera import Camera
+from .primitive import Superquadric
+from .templates.articulated import Parameter, Parameters
+from .templates.template import Template, categories, load_template
+
+__all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",
+           "load_template", "__version__"]

@@ -1,0 +1,1 @@
+"""The ``sqfit`` command line (a thin layer over the library)."""

@@ -1,0 +1,1 @@
+"""Pure geometry: superquadric formulas, rotations and the camera."""
