@@ -79,3 +79,19 @@ class Camera:
             if key not in d:
                 raise ValueError(f"camera is missing {key!r}")
         return cls(np.asarray(d["K"], float), int(d["width"]), int(d["height"]))
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)):
+    """World-to-camera rotation and translation ``(R, t)`` of a camera at
+    ``eye`` looking at ``target``, for a y-up world; the camera frame is
+    OpenCV's (x right, y down, z forward): ``p_cam = R @ p_world + t``."""
+    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)  # right = forward x up for y-up worlds with y-down images
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("eye, target and up must not be collinear")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ eye

@@ -185,10 +185,30 @@ def angles_local(xyz, size, eps):
 
 # --------------------------------------------------------------------------
 # grids, sampling and meshes (numpy)
-def equal_distance_angles(e, a, b, n, lo, hi, dense=2048):
+def _dense_quadrant(e, dense):
+    """Angles in [0, pi/2] that resolve the superellipse of exponent ``e``:
+    uniform in the angle and uniform in each coordinate (for small ``e`` the
+    flat sides are squeezed into a sliver of angles)."""
+    u = np.linspace(0.0, 1.0, dense)
+    return np.unique(np.concatenate([
+        np.linspace(0.0, np.pi / 2, dense),
+        np.arccos(np.clip(u ** (1.0 / e), 0.0, 1.0)),
+        np.arcsin(np.clip(u ** (1.0 / e), 0.0, 1.0)),
+    ]))
+
+
+def equal_distance_angles(e, a, b, n, lo, hi, dense=1024):
     """``n`` angles in ``[lo, hi]`` equally spaced in arc length along the
-    superellipse ``(a C(t, e), b S(t, e))`` (equal-distance sampling)."""
-    t = np.linspace(lo, hi, dense)
+    superellipse ``(a C(t, e), b S(t, e))`` (equal-distance sampling).
+    ``[lo, hi]`` is ``[-pi/2, pi/2]`` or ``[-pi, pi]``."""
+    q = _dense_quadrant(e, dense)
+    half = np.concatenate([-q[::-1], q[1:]])  # [-pi/2, pi/2]
+    if hi - lo > np.pi + 1e-9:
+        t = np.concatenate([half - np.pi, half[1:], half[1:] + np.pi])
+        t = t[(t >= -np.pi - 1e-12) & (t <= np.pi + 1e-12)]
+    else:
+        t = half
+    t = np.unique(np.clip(t, lo, hi))
     px = a * spow(NUMPY, np.cos(t), e)
     py = b * spow(NUMPY, np.sin(t), e)
     seg = np.hypot(np.diff(px), np.diff(py))
@@ -211,9 +231,11 @@ def angle_grid(size, eps, n_eta, n_omega):
 def sample_surface(n, size, eps, translation, R, rng=None, grid=(48, 96)):
     """``n`` surface points close to uniform in area, with their ``(eta, omega)``.
 
-    An equal-distance angle grid is cut into cells; cells are drawn with
-    probability proportional to their area and a point is drawn uniformly in
-    the parameter square of each chosen cell (area-weighted resampling).
+    An equal-distance angle grid cuts the surface into small triangles; a
+    triangle is drawn with probability proportional to its area, a point
+    uniformly inside it, and the point is moved radially onto the surface
+    (area-weighted resampling of a fine polyhedral approximation; the radial
+    move distorts areas only to second order in the cell size).
     Returns ``(points (n, 3), eta_omega (n, 2))``.
     """
     rng = np.random.default_rng(rng)
@@ -222,16 +244,20 @@ def sample_surface(n, size, eps, translation, R, rng=None, grid=(48, 96)):
     E, W = np.meshgrid(eta, omega, indexing="ij")
     P = np.stack(surface_local(E, W, size, eps), axis=-1)
     p00, p01, p10, p11 = P[:-1, :-1], P[:-1, 1:], P[1:, :-1], P[1:, 1:]
-    area = 0.5 * (
-        np.linalg.norm(np.cross(p01 - p00, p10 - p00), axis=-1)
-        + np.linalg.norm(np.cross(p01 - p11, p10 - p11), axis=-1)
-    ).ravel()
-    cells = rng.choice(area.size, size=n, p=area / area.sum())
-    i, j = np.unravel_index(cells, (len(eta) - 1, len(omega) - 1))
+    tri_a = np.stack([p00, p01, p10], axis=-2).reshape(-1, 3, 3)
+    tri_b = np.stack([p11, p10, p01], axis=-2).reshape(-1, 3, 3)
+    tris = np.concatenate([tri_a, tri_b])
+    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=-1)
+    k = rng.choice(len(tris), size=n, p=area / area.sum())
     u, v = rng.random(n), rng.random(n)
-    e = eta[i] + u * (eta[i + 1] - eta[i])
-    w = omega[j] + v * (omega[j + 1] - omega[j])
-    w = (w + np.pi) % (2 * np.pi) - np.pi
+    flip = u + v > 1
+    u, v = np.where(flip, 1 - u, u), np.where(flip, 1 - v, v)
+    T = tris[k]
+    p = T[:, 0] + u[:, None] * (T[:, 1] - T[:, 0]) + v[:, None] * (T[:, 2] - T[:, 0])
+    xyz = (p[:, 0], p[:, 1], p[:, 2])
+    F = inside_outside_local(xyz, size, eps)
+    p = p * (F ** (-float(eps[0]) / 2.0))[:, None]
+    e, w = angles_local((p[:, 0], p[:, 1], p[:, 2]), size, eps)
     pts = np.stack(surface(e, w, size, eps, translation, R), axis=-1)
     return pts, np.stack([e, w], axis=-1)
 
