@@ -21,7 +21,7 @@ DEFAULT_FOV_DEGREES = 50.0
 ROTATION_ATOL = 1e-6
 
 #: Surface samples per primitive for the fast silhouette renderer.
-FAST_RENDER_SAMPLES = (8, 16)  # (eta rings, omega steps)
+FAST_RENDER_SAMPLES = (12, 24)  # (eta rings, omega steps)
 
 
 def default_focal(width: int, height: int) -> float:

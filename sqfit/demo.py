@@ -50,10 +50,11 @@ def render_template_picture(name, size=256, azimuth=35.0, elevation=20.0):
     return render(models, cam).rgb
 
 
-def scene_params(category, azimuth=30.0, elevation=15.0):
+def scene_params(category, azimuth=30.0, elevation=15.0, zoom=1.0):
     """Parameters of the human and the object for a simple demo scene: the
     object on the floor in its common state, the human standing 0.6 m in
-    front of it facing it, a camera on a circle around them."""
+    front of it facing it, a camera on a circle around them (``zoom`` > 1
+    moves it closer)."""
     obj, hum = load_template(category), load_template("human")
     po, ph = obj.parameters(), hum.parameters()
     extent = _object_extent(obj)
@@ -65,7 +66,7 @@ def scene_params(category, azimuth=30.0, elevation=15.0):
     human_pos = np.array([0.0, pelvis_h, front + 0.45])
     obj_pos = np.array([0.0, h0, 0.0])
     target = 0.5 * (human_pos + obj_pos)
-    dist = 1.2 * max(extent, 1.9) / math.tan(math.radians(constants.DEFAULT_FOV_DEGREES) / 2)
+    dist = 1.2 * max(extent, 1.9) / math.tan(math.radians(constants.DEFAULT_FOV_DEGREES) / 2) / zoom
     az, el = math.radians(azimuth), math.radians(elevation)
     eye = target + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
     R_wc, t_wc = look_at(eye, target)

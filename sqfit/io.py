@@ -19,7 +19,7 @@ def export_scene(scene, path) -> Path:
         raise ValueError(f"path must end in one of {SCENE_FORMATS}, got {path.name!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".ply":
-        mesh = scene.dump(concatenate=True)
+        mesh = scene.to_geometry()
         mesh.export(path)
     else:
         scene.export(path)

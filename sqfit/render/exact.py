@@ -74,53 +74,99 @@ def _pixel_box(corners, camera):
     return max(x0, 0), min(x1, camera.width - 1), max(y0, 0), min(y1, camera.height - 1)
 
 
-def intersect(size, eps, translation, R, dirs, iters=24):
+def _hull_masks(scene, camera, margin=2):
+    """Per primitive, a conservative pixel mask of its silhouette: the fast
+    renderer's convex hull of projected surface samples, dilated by
+    ``margin`` pixels (the hull lies inside the true silhouette, within about
+    a pixel).  None for primitives at or behind the camera."""
+    import cv2
+
+    from .fast import projected_samples
+
+    uv, z = projected_samples(scene, camera, (16, 32))
+    kernel = np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)
+    out = []
+    for k in range(len(scene)):
+        if np.any(z[k] <= 1e-3) or np.abs(uv[k]).max() > 1e6:
+            out.append(None)
+            continue
+        m = np.zeros((camera.height, camera.width), np.uint8)
+        hull = cv2.convexHull(uv[k].astype(np.float32))[:, 0, :]
+        cv2.fillConvexPoly(m, np.round(hull * 16).astype(np.int32), 1, lineType=cv2.LINE_8, shift=4)
+        out.append(cv2.dilate(m, kernel).astype(bool))
+    return out
+
+
+def intersect(size, eps, translation, R, dirs, iters=20, root_iters=10):
     """Ray parameters ``s`` of the first hit of rays ``s * dirs`` from the
-    camera centre with one primitive (inf where the ray misses)."""
+    camera centre with one primitive (inf where the ray misses).
+
+    Golden-section search for a point inside (F < 1), stopping per ray as soon
+    as one is found, then the entry point between the box entry and that
+    point by the Illinois method on ``F^(e1/2) - 1`` (nearly linear along a
+    ray, since it scales linearly with distance from the centre)."""
     Rt = R.T
     o = -(Rt @ translation)
     d = dirs @ R  # R^T d for each row
     s0, s1 = _ray_box(o, d, size)
     out = np.full(len(dirs), np.inf)
-    ok = s1 > s0
-    if not np.any(ok):
+    idx = np.flatnonzero(s1 > s0)
+    if len(idx) == 0:
         return out
-    o_, d_, lo, hi = o, d[ok], s0[ok], s1[ok]
+    e1 = float(eps[0])
 
-    def F(s):
-        p = o_ + s[:, None] * d_
+    def F(s, rows):
+        p = o + s[:, None] * d[rows]
         return sq.inside_outside_local((p[:, 0], p[:, 1], p[:, 2]), size, eps)
 
-    a, b = lo.copy(), hi.copy()
+    lo_all = s0[idx]
+    s_in = np.full(len(idx), np.nan)
+    live = np.arange(len(idx))
+    a, b = lo_all.copy(), s1[idx].copy()
     c = b - _GOLD * (b - a)
     e = a + _GOLD * (b - a)
-    fc, fe = F(c), F(e)
+    fc, fe = F(c, idx), F(e, idx)
     for _ in range(iters):
+        ic, ie = fc < 1.0, fe < 1.0
+        found = ic | ie
+        if np.any(found):
+            s_in[live[found]] = np.where(ic, c, e)[found]
+            keep = ~found
+            live, a, b, c, e, fc, fe = (v[keep] for v in (live, a, b, c, e, fc, fe))
+        if len(live) == 0:
+            break
         left = fc < fe
+        # keep [a, e] when the minimum is left of e, else [c, b]
         b = np.where(left, e, b)
         a = np.where(left, a, c)
-        e_new = np.where(left, c, a + _GOLD * (b - a))
-        c_new = np.where(left, b - _GOLD * (b - a), e)
-        fe_new = np.where(left, fc, np.nan)
-        fc_new = np.where(left, np.nan, fe)
-        need_c = left
-        fc_new[need_c] = F(c_new)[need_c] if np.any(need_c) else fc_new[need_c]
-        need_e = ~left
-        fe_new[need_e] = F(e_new)[need_e] if np.any(need_e) else fe_new[need_e]
-        c, e, fc, fe = c_new, e_new, fc_new, fe_new
-    smin = 0.5 * (a + b)
-    hit = F(smin) < 1.0
-    if not np.any(hit):
+        new = np.where(left, b - _GOLD * (b - a), a + _GOLD * (b - a))
+        fnew = F(new, idx[live])
+        c, e, fc, fe = (np.where(left, new, e), np.where(left, c, new),
+                        np.where(left, fnew, fe), np.where(left, fc, fnew))
+    hit = np.flatnonzero(np.isfinite(s_in))
+    if len(hit) == 0:
         return out
-    a, b = lo[hit], smin[hit]
-    o_, d_ = o, d_[hit]
-    for _ in range(iters):
-        m = 0.5 * (a + b)
-        inside = F(m) < 1.0
-        b = np.where(inside, m, b)
-        a = np.where(inside, a, m)
-    idx = np.flatnonzero(ok)[hit]
-    out[idx] = b
+    rows = idx[hit]
+    g = lambda s: F(s, rows) ** (e1 / 2.0) - 1.0  # noqa: E731
+    a, b = lo_all[hit], s_in[hit]
+    ga, gb = g(a), g(b)
+    outside_at_entry = ga > 0
+    side = np.zeros(len(a), int)  # +1: a was replaced last, -1: b was
+    for _ in range(root_iters):
+        denom = gb - ga
+        m = np.where(np.abs(denom) > 1e-15, b - gb * (b - a) / np.where(denom == 0, 1, denom), 0.5 * (a + b))
+        m = np.clip(m, a, b)
+        gm = g(m)
+        pos = gm > 0
+        # Illinois: when the same end is kept twice in a row, halve its value
+        ga, gb = (np.where(pos, gm, np.where(side == -1, ga / 2, ga)),
+                  np.where(pos, np.where(side == 1, gb / 2, gb), gm))
+        a, b = np.where(pos, m, a), np.where(pos, b, m)
+        side = np.where(pos, 1, -1)
+    denom = gb - ga
+    est = np.clip(np.where(np.abs(denom) > 1e-15, b - gb * (b - a) / np.where(denom == 0, 1, denom), b), a, b)
+    s_hit = np.where(outside_at_entry, est, lo_all[hit])  # a ray starting inside hits at the box entry
+    out[rows] = s_hit
     return out
 
 
@@ -148,19 +194,30 @@ def render(models, camera: Camera, background=None, light=(0.3, -0.6, -0.75), co
     uv = np.full((H, W, 2), np.nan)
     normal = np.zeros((H, W, 3))
     prim = np.full((H, W), -1, np.int32)
-    for k in range(len(scene)):
+    # near to far, so that pixels already covered by something nearer than a
+    # primitive's bounding box are skipped before any ray is marched
+    corners = [sq.box_corners(scene.size[k], scene.translation[k], scene.R[k]) for k in range(len(scene))]
+    order = np.argsort([c[:, 2].min() for c in corners])
+    hulls = _hull_masks(scene, camera)
+    for k in order:
         size, eps, t, R = scene.size[k], scene.eps[k], scene.translation[k], scene.R[k]
-        x0, x1, y0, y1 = _pixel_box(sq.box_corners(size, t, R), camera)
+        x0, x1, y0, y1 = _pixel_box(corners[k], camera)
         if x1 < x0 or y1 < y0:
             continue
         ys, xs = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
-        xy = np.stack([xs.ravel(), ys.ravel()], axis=-1).astype(float)
+        cand = depth[y0 : y1 + 1, x0 : x1 + 1] > max(corners[k][:, 2].min(), 0.0)
+        if hulls is not None and hulls[k] is not None:
+            cand &= hulls[k][y0 : y1 + 1, x0 : x1 + 1]
+        ys, xs = ys[cand], xs[cand]
+        if len(ys) == 0:
+            continue
+        xy = np.stack([xs, ys], axis=-1).astype(float)
         dirs = camera.rays(xy)
         s = intersect(size, eps, t, R, dirs)
-        front = s < depth[ys.ravel(), xs.ravel()]
+        front = s < depth[ys, xs]
         if not np.any(front):
             continue
-        py, px = ys.ravel()[front], xs.ravel()[front]
+        py, px = ys[front], xs[front]
         p = dirs[front] * s[front, None]
         local = sq.world_to_local(p, t, R)
         eta, omega = sq.angles_local(local, size, eps)

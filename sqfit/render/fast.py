@@ -19,13 +19,46 @@ from ..geometry.camera import Camera
 from .scene import SceneArrays, scene_arrays
 
 _SHIFT = 4  # sub-pixel bits for cv2.fillConvexPoly
+#: cv2.fillConvexPoly also fills pixels whose centres lie on or just outside
+#: the polygon's edges; moving every edge inward by this much (pixels) makes
+#: the filled area match the exact coverage of pixel centres.
+_INSET = 0.45
+
+
+def inset_convex(polys, d):
+    """Move every edge of each convex polygon inward by ``d`` pixels (miter
+    offset), for a list of (k_i, 2) polygons of either orientation, in one
+    vectorised pass."""
+    sizes = np.array([len(p) for p in polys])
+    if len(polys) == 0:
+        return []
+    P = np.concatenate(polys).astype(float)
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    local = np.arange(len(P)) - start
+    n = np.repeat(sizes, sizes)
+    nxt = start + (local + 1) % n
+    prv = start + (local - 1) % n
+    ex = P[nxt, 0] - P[:, 0]
+    ey = P[nxt, 1] - P[:, 1]
+    L = np.sqrt(ex * ex + ey * ey) + 1e-12
+    cross = P[:, 0] * P[nxt, 1] - P[nxt, 0] * P[:, 1]
+    area2 = np.add.reduceat(cross, np.cumsum(sizes) - sizes)
+    sgn = np.repeat(np.where(area2 >= 0, 1.0, -1.0), sizes)
+    nx, ny = -ey / L * sgn, ex / L * sgn  # inward normal of the edge after each vertex
+    px, py = nx[prv], ny[prv]  # ... and of the edge before
+    f = d / np.maximum(1.0 + nx * px + ny * py, 0.1)
+    f = np.where(n >= 3, f, 0.0)
+    P[:, 0] += f * (nx + px)
+    P[:, 1] += f * (ny + py)
+    return np.split(P, np.cumsum(sizes)[:-1])
 
 
 def _unit_grid(n_eta, n_omega):
-    eta = np.linspace(-np.pi / 2, np.pi / 2, n_eta)
+    """Angles of ``n_eta - 2`` rings of ``n_omega`` samples plus the two poles."""
+    eta = np.linspace(-np.pi / 2, np.pi / 2, n_eta)[1:-1]
     omega = np.linspace(-np.pi, np.pi, n_omega, endpoint=False)
     E, W = np.meshgrid(eta, omega, indexing="ij")
-    return E.ravel(), W.ravel()
+    return np.r_[E.ravel(), -np.pi / 2, np.pi / 2], np.r_[W.ravel(), 0.0, 0.0]
 
 
 _GRID = {}
@@ -52,17 +85,14 @@ def render_labels(models, camera: Camera, labels=None, grid=None) -> np.ndarray:
     labels = np.arange(1, m + 1) if labels is None else np.asarray(labels)
     uv, z = projected_samples(scene, camera, grid)
     img = np.zeros((camera.height, camera.width), np.int32)
-    order = np.argsort(-scene.translation[:, 2])  # far to near, by centre depth
+    order = [k for k in np.argsort(-scene.translation[:, 2])  # far to near, by centre depth
+             if np.all(z[k] > 1e-3) and np.abs(uv[k]).max() < 1e6]  # in front of the camera
+    uv32 = uv.astype(np.float32)
+    hulls = inset_convex([cv2.convexHull(uv32[k])[:, 0, :] for k in order], _INSET)
     scale = float(1 << _SHIFT)
-    for k in order:
-        if np.any(z[k] <= 1e-3):
-            continue  # behind or at the camera: not drawn
-        pts = np.round(uv[k] * scale).astype(np.int32)
-        lim = 1 << 30
-        if np.abs(pts).max() > lim >> _SHIFT:
-            continue
-        hull = cv2.convexHull(pts)
-        cv2.fillConvexPoly(img, hull, int(labels[k]), lineType=cv2.LINE_8, shift=_SHIFT)
+    for k, hull in zip(order, hulls):
+        pts = np.round(hull * scale).astype(np.int32)
+        cv2.fillConvexPoly(img, pts, int(labels[k]), lineType=cv2.LINE_8, shift=_SHIFT)
     return img
 
 

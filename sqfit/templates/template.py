@@ -193,8 +193,7 @@ class Template:
         for ax, v in zip("xyz", FACING_CAMERA):
             P.add(Parameter(f"rot_{ax}", v, -2 * math.pi, 2 * math.pi))
         for ax, v in zip("xyz", (0.0, 0.0, 3.0)):
-            lo, hi = (0.05, 1000.0) if ax == "z" else (-1000.0, 1000.0)
-            P.add(Parameter(f"t{ax}", v, lo, hi))
+            P.add(Parameter(f"t{ax}", v, -1000.0, 1000.0))
         if self.kind == "object":
             lo, hi = self.scale_range
             for p in self.parts:
