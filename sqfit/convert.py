@@ -203,14 +203,37 @@ def _split_by_vertex_label(mesh, label, part_names):
     return out
 
 
+def read_obj_groups(path):
+    """Vertices in file order (n, 3) and triangulated faces per object/group
+    name (``o`` or ``g`` lines) of a Wavefront OBJ file."""
+    V, groups, name = [], {}, "default"
+    with open(path) as fh:
+        for line in fh:
+            if line.startswith("v "):
+                V.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith(("o ", "g ")):
+                name = line.split(maxsplit=1)[1].strip() if len(line.split()) > 1 else "default"
+            elif line.startswith("f "):
+                idx = [int(t.split("/")[0]) for t in line.split()[1:]]
+                idx = [i - 1 if i > 0 else len(V) + i for i in idx]
+                faces = groups.setdefault(name, [])
+                for k in range(1, len(idx) - 1):
+                    faces.append([idx[0], idx[k], idx[k + 1]])
+    if not V:
+        raise ValueError(f"{path}: no vertices found")
+    return np.asarray(V, float), {k: np.asarray(f, int) for k, f in groups.items() if f}
+
+
 def segment_by_groups(path):
     """Parts of an OBJ file by its object/group names: ``{name: mesh}``."""
     import trimesh
 
-    scene = trimesh.load(path, split_object=True, group_material=False, process=False)
-    if isinstance(scene, trimesh.Trimesh):
-        return {Path(path).stem: scene}
-    return {name: g for name, g in scene.geometry.items() if len(g.faces)}
+    V, groups = read_obj_groups(path)
+    out = {}
+    for name, F in groups.items():
+        used, inv = np.unique(F, return_inverse=True)
+        out[name] = trimesh.Trimesh(V[used], inv.reshape(F.shape), process=False)
+    return out
 
 
 def segment_by_files(paths):
@@ -301,12 +324,14 @@ def urdf_to_template(path, name=None, up=(0, 1, 0), front=(0, 0, 1), n_points=40
     C = np.stack([np.cross(up, front), up, front])
 
     groups = {}  # part name -> (list of meshes in world frame, joint info or None)
+    first_mesh_link = {}  # part -> the first link that gave it a mesh (names the root part)
 
     def collect(link_name, T, part, frozen):
         for m in _link_meshes(links[link_name], path.parent):
             m = m.copy()
             m.apply_transform(T)
             groups.setdefault(part, ([], None))[0].append(m)
+            first_mesh_link.setdefault(part, link_name)
         for j in children[link_name]:
             jt = j.get("type")
             Tj = T @ _origin(j)
@@ -345,7 +370,8 @@ def urdf_to_template(path, name=None, up=(0, 1, 0), front=(0, 0, 1), n_points=40
         (k, v) for k, v in groups.items() if k != root_name
     ]:
         prim = fitted[part].primitive
-        rec = {"name": part, "parent": None if part == root_name else root_name,
+        label = lambda k: first_mesh_link.get(k, k) if k == root_name else k  # noqa: E731
+        rec = {"name": label(part), "parent": None if part == root_name else label(root_name),
                "size": prim.size.tolist(), "eps": prim.eps.tolist(),
                "translation": (prim.translation - origin).tolist(), "rotation": prim.rotation.tolist()}
         if info is not None:

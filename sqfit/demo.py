@@ -33,7 +33,7 @@ def render_template_picture(name, size=256, azimuth=35.0, elevation=20.0):
     t = load_template(name)
     cam = Camera.default(size, size)
     extent = 1.75 if t.kind == "human" else _object_extent(t)
-    dist = 0.75 * extent / math.tan(math.radians(constants.DEFAULT_FOV_DEGREES) / 2) + 0.3
+    dist = 0.95 * extent / math.tan(math.radians(constants.DEFAULT_FOV_DEGREES) / 2) + 0.3
     az, el = math.radians(azimuth), math.radians(elevation)
     target = np.zeros(3)
     eye = dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])

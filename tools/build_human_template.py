@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sqfit.convert import fit_superquadric
+from sqfit.convert import fit_superquadric, read_obj_groups
 from sqfit.geometry.rotations import quaternion_from_matrix
 from sqfit.geometry.superquadric import sample_surface
 from sqfit.primitive import Superquadric
@@ -88,20 +88,10 @@ def anny_data_dir() -> Path:
 
 
 def read_body(obj_path):
-    """Vertices (in file order, as the skin weights index them) and the
-    triangulated faces of the 'body' group."""
-    V, F = [], []
-    group = None
-    for line in open(obj_path):
-        if line.startswith("v "):
-            V.append([float(x) for x in line.split()[1:4]])
-        elif line.startswith("g "):
-            group = line.split()[1]
-        elif line.startswith("f ") and group == "body":
-            idx = [int(t.split("/")[0]) - 1 for t in line.split()[1:]]
-            for k in range(1, len(idx) - 1):
-                F.append([idx[0], idx[k], idx[k + 1]])
-    return np.asarray(V) * 0.1, np.asarray(F)  # decimetres -> metres
+    """Vertices (in file order, as the skin weights index them; metres) and
+    the triangulated faces of the 'body' group."""
+    V, groups = read_obj_groups(obj_path)
+    return V * 0.1, groups["body"]  # decimetres -> metres
 
 
 def bone_part(bone):
