@@ -7,6 +7,7 @@ from .geometry.camera import Camera
 from .primitive import Superquadric
 from .templates.articulated import Parameter, Parameters
 from .templates.template import Template, categories, load_template
+from . import datasets, metrics
 
 __all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",
-           "load_template", "__version__"]
+           "load_template", "datasets", "metrics", "__version__"]

@@ -1,8 +1,9 @@
 """``sqfit demo`` and template pictures.
 
-Until the fitting engine lands, the demo renders a human beside each object
-category with the exact renderer (RGB and the IUV map), writes the pictures
-and prints how long each render took.
+Until the fitting engine lands, the demo reads the embedded sample's test
+split, re-renders each scene's ground truth from its gt.json primitives over
+the image, draws the observed masks and keypoints, writes the pictures and
+prints a table of what each scene holds.
 """
 
 from __future__ import annotations
@@ -90,29 +91,74 @@ def iuv_picture(r):
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
 
 
-def run_demo(out: Path, size=256, cats=None):
-    """Render the demo scenes into ``out``; returns the written paths."""
+def overlay_records(image, camera, records_by_model, alpha=0.5):
+    """``image`` with primitive records (``{"human": [...], "object": [...]}``)
+    rendered over it, blended with ``alpha``."""
+    from .metrics import primitives
+
+    models = [(1 if k == "human" else 2, primitives(v)) for k, v in records_by_model.items() if v]
+    r = render(models, camera)
+    out = image.astype(float).copy()
+    hit = r.instance > 0
+    out[hit] = (1 - alpha) * out[hit] + alpha * r.rgb[hit]
+    return out.astype(np.uint8)
+
+
+def observation_picture(sample):
+    """The sample's observed masks (human red, object blue) and keypoints."""
     import cv2
+
+    img = (0.5 * sample.image).astype(np.uint8)
+    img[sample.masks["human"]] = (0.5 * img[sample.masks["human"]] + [127, 30, 30]).astype(np.uint8)
+    img[sample.masks["object"]] = (0.5 * img[sample.masks["object"]] + [30, 30, 127]).astype(np.uint8)
+    for x, y, c in sample.keypoints:
+        if c > 0:
+            cv2.circle(img, (int(round(x)), int(round(y))), 2, (255, 255, 0), -1)
+    return img
+
+
+def run_demo(out: Path, size=None, cats=None, dataset=None):
+    """Render the embedded sample's test scenes (one per category) into
+    ``out``; returns the written paths."""
+    import cv2
+
+    from .datasets import load
+    from .sample import sample_path
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cam = Camera.default(size, size)
-    tiles, paths = [], []
-    for cat in cats or categories():
-        (obj, po), (hum, ph) = scene_params(cat)
+    ds = load(dataset or sample_path(), "test")
+    wanted = list(cats or categories())
+    seen, tiles, paths, rows = set(), [], [], []
+    for i in range(len(ds)):
+        cat = ds.ids[i].rsplit("_", 1)[0]
+        if cat not in wanted or cat in seen:
+            continue
+        seen.add(cat)
+        smp = ds[i]
         t0 = time.perf_counter()
-        r = render({"human": hum.pose(ph), "object": obj.pose(po)}, cam)
+        gt = overlay_records(smp.image, smp.camera, {"human": smp.gt["human"]["primitives"],
+                                                     "object": smp.gt["object"]["primitives"]})
         dt = time.perf_counter() - t0
-        log.info("%-16s rendered in %.3f s", cat, dt)
-        tile = np.hstack([r.rgb, iuv_picture(r)])
-        cv2.putText(tile, cat, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        tile = np.hstack([smp.image, observation_picture(smp), gt])
+        if size and size != tile.shape[0]:
+            tile = cv2.resize(tile, (3 * size, size), interpolation=cv2.INTER_AREA)
         tiles.append(tile)
-        p = out / f"{cat}.png"
+        p = out / f"{smp.id}.png"
         cv2.imwrite(str(p), tile[:, :, ::-1])
         paths.append(p)
+        sc = smp.gt.get("scene", {})
+        states = ", ".join(f"{k}={v:.2f}" for k, v in smp.gt["object"]["part_states"].items())
+        rows.append(f"| {smp.id} | {sc.get('interaction', '')} | {int(smp.masks['human'].sum())} | "
+                    f"{int(smp.masks['object'].sum())} | {int((smp.keypoints[:, 2] > 0).sum())} | {states} | {dt:.2f} |")
+        log.info("%s rendered in %.3f s", smp.id, dt)
+    print("| sample | interaction | human px | object px | keypoints | part states (rad or m) | render s |")
+    print("|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
     cols = 3
+    blank = np.zeros_like(tiles[0])
     while len(tiles) % cols:
-        tiles.append(np.zeros_like(tiles[0]))
+        tiles.append(blank)
     sheet = np.vstack([np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)])
     p = out / "contact_sheet.png"
     cv2.imwrite(str(p), sheet[:, :, ::-1])

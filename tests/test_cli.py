@@ -36,4 +36,7 @@ def test_render_and_demo_write_pictures(tmp_path):
     from sqfit.demo import run_demo
 
     paths = run_demo(tmp_path / "demo", size=64, cats=["laptop", "door"])
-    assert [p.name for p in paths] == ["laptop.png", "door.png", "contact_sheet.png"]
+    names = sorted(p.name for p in paths)
+    assert names[0] == "contact_sheet.png" and names[1].startswith("door_") and names[2].startswith("laptop_")
+    tile = cv2.imread(str(paths[0]))
+    assert tile.shape == (64, 192, 3)

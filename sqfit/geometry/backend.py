@@ -45,6 +45,8 @@ def _np_entry(R, i, j):
 
 
 def _np_matrix3(entries):
+    if all(np.ndim(e) == 0 for e in entries):  # one matrix: the common, fast case
+        return np.array(entries, dtype=float).reshape(3, 3)
     entries = [np.asarray(e, dtype=float) for e in entries]
     shape = np.broadcast_shapes(*(e.shape for e in entries))
     out = np.empty(shape + (3, 3))

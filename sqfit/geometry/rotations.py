@@ -27,7 +27,7 @@ def matrix_from_quaternion(q):
     ops = ops_for(q)
     if ops.name == "numpy":
         q = np.asarray(q, dtype=float)
-        w, x, y, z = np.moveaxis(q, -1, 0)
+        w, x, y, z = (q if q.ndim == 1 else np.moveaxis(q, -1, 0))
     else:
         w, x, y, z = _components(q, 4)
     n = ops.sqrt(w * w + x * x + y * y + z * z)
@@ -50,7 +50,7 @@ def matrix_from_axis_angle(v):
     ops = ops_for(v)
     if ops.name == "numpy":
         v = np.asarray(v, dtype=float)
-        vx, vy, vz = np.moveaxis(v, -1, 0)
+        vx, vy, vz = (v if v.ndim == 1 else np.moveaxis(v, -1, 0))
     else:
         vx, vy, vz = _components(v, 3)
     th2 = vx * vx + vy * vy + vz * vz
@@ -72,7 +72,7 @@ def matrix_from_euler_xyz(angles):
     ops = ops_for(angles)
     if ops.name == "numpy":
         angles = np.asarray(angles, dtype=float)
-        a, b, c = np.moveaxis(angles, -1, 0)
+        a, b, c = (angles if angles.ndim == 1 else np.moveaxis(angles, -1, 0))
     else:
         a, b, c = _components(angles, 3)
     ca_, sa = ops.cos(a), ops.sin(a)

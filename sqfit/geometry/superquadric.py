@@ -293,3 +293,15 @@ def box_corners(size, translation, R):
     s = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     local = s * np.asarray(size, float)
     return local @ np.asarray(R, float).T + np.asarray(translation, float)
+
+
+def surface_area(size, eps, grid=(48, 96)):
+    """Surface area (m^2) from the fine polyhedral approximation that
+    :func:`sample_surface` draws from (within about 0.5% of the true area)."""
+    eta, omega = angle_grid(size, eps, grid[0], grid[1])
+    omega = np.concatenate([omega, [omega[0] + 2 * np.pi]])
+    E, W = np.meshgrid(eta, omega, indexing="ij")
+    P = np.stack(surface_local(E, W, size, eps), axis=-1)
+    p00, p01, p10, p11 = P[:-1, :-1], P[:-1, 1:], P[1:, :-1], P[1:, 1:]
+    return float(0.5 * (np.linalg.norm(np.cross(p01 - p00, p10 - p00), axis=-1).sum()
+                        + np.linalg.norm(np.cross(p10 - p11, p01 - p11), axis=-1).sum()))

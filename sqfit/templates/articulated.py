@@ -264,14 +264,22 @@ def object_point(template, values, part_name, point_rest):
     return matvec(R0, transform(point_rest)) + t0
 
 
-def human_transforms(template, values):
+def human_transforms(template, values, only=None):
     """Global rigid transforms ``{part: (R, t)}`` of the human's parts, so that
-    a rest point ``x`` of part ``k`` is posed at ``R_k x + t_k``."""
+    a rest point ``x`` of part ``k`` is posed at ``R_k x + t_k``.  With
+    ``only`` (a part name), just that part's chain from the root."""
     R0 = matrix_from_axis_angle(_rotvec(values, "rot"))
     t0 = _vec([values["tx"], values["ty"], values["tz"]])
     scale = values.get("scale", 1.0)
     out = {}
-    for part in template.parts:  # parents come first
+    parts = template.parts
+    if only is not None:
+        chain, p = [], template.part(only)
+        while p is not None:
+            chain.append(p)
+            p = template.part(p.parent) if p.parent is not None else None
+        parts = chain[::-1]
+    for part in parts:  # parents come first
         j = np.asarray(part.joint.center, float)
         if part.parent is None:
             R = R0
@@ -291,7 +299,7 @@ def pose_human(template, values):
     """Posed primitives ``{part: (size, eps, translation, R)}`` of the human."""
     scale = values.get("scale", 1.0)
     T = human_transforms(template, values)
-    out = {}
+    out = {"__transforms__": T}
     for part in template.parts:
         R, t = T[part.name]
         c = matvec(R, np.asarray(part.translation, float) * scale) + t
@@ -299,8 +307,10 @@ def pose_human(template, values):
     return out
 
 
-def human_point(template, values, part_name, point_rest):
-    """World position of a rest point rigidly attached to a human part."""
+def human_point(template, values, part_name, point_rest, transforms=None):
+    """World position of a rest point rigidly attached to a human part
+    (``transforms``: those of :func:`human_transforms`, if already known)."""
     scale = values.get("scale", 1.0)
-    R, t = human_transforms(template, values)[part_name]
+    T = transforms if transforms is not None else human_transforms(template, values, only=part_name)
+    R, t = T[part_name]
     return matvec(R, np.asarray(point_rest, float) * scale) + t

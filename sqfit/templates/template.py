@@ -247,6 +247,7 @@ class PosedModel:
         self.template = template
         self.values = values
         self.params = params
+        self._transforms = raw.pop("__transforms__", None)
         self.raw = raw
         self.symbolic = params is None
         self.primitives = {
@@ -255,8 +256,9 @@ class PosedModel:
 
     def point(self, part_name, point_rest):
         """World position of a rest point attached to ``part_name``."""
-        f = articulated.object_point if self.template.kind == "object" else articulated.human_point
-        return f(self.template, self.values, part_name, point_rest)
+        if self.template.kind == "object":
+            return articulated.object_point(self.template, self.values, part_name, point_rest)
+        return articulated.human_point(self.template, self.values, part_name, point_rest, self._transforms)
 
     def keypoints(self) -> np.ndarray:
         """Human COCO-17 keypoints (17, 3) in the world frame."""

@@ -1,0 +1,492 @@
+"""The P3HAOI-style synthetic scene generator.
+
+One scene: an object instance (its template with per-part size and shape
+jitter, a part state drawn within the joint limits), a human posed for the
+category's interaction (a hand on the handle by inverse kinematics, a squat,
+sitting, holding, or watching without contact), a camera on a sphere around
+the pair, a textured and lit image, and observations corrupted as a detector
+and a pose estimator would give them.  Everything is drawn from a generator
+seeded by ``(seed, category, index)``, so a scene does not depend on which
+worker made it.  See docs/dataset.md.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import constants
+from ..geometry.camera import Camera, look_at
+from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
+from ..ik import reach, wrist_position
+from ..layout import set_root_pose, world_to_camera_pose, yaw as yaw_matrix
+from ..render import render, render_masks
+from ..render.fast import _unit_grid
+from ..templates.template import CATEGORIES, Template, _load_json, load_template
+from . import appearance
+from .corrupt import NoiseModel, corrupt_mask, detect_keypoints
+
+RAD = math.pi / 180.0
+_HUMAN = None
+_GRID = _unit_grid(8, 16)
+
+
+def _human():
+    global _HUMAN
+    if _HUMAN is None:
+        _HUMAN = load_template("human")
+    return _HUMAN
+
+
+@dataclass
+class Scene:
+    """Everything one synthetic sample holds (see docs/data-format.md)."""
+
+    id: str
+    category: str
+    image: np.ndarray
+    camera: Camera
+    masks: dict  # observed (noisy) "human" and "object" masks
+    keypoints: np.ndarray  # (17, 3) detections
+    gt: dict
+    gt_masks: dict  # clean visible masks: "human", "object", "parts": {"human/<p>": m, "object/<p>": m}
+    iuv: np.ndarray  # (H, W, 3) uint8: I, U, V
+    depth: np.ndarray  # (H, W) metres, inf on background
+    info: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------
+# helpers in the y-up world frame (floor at y = 0)
+def _points(posed, names=None):
+    eta, om = _GRID
+    return np.vstack([p.surface(eta, om) for n, p in posed.primitives.items() if names is None or n in names])
+
+
+def _place(P, yaw, pos):
+    for ax, v in zip("xyz", (0.0, yaw, 0.0)):
+        P.set(f"rot_{ax}", v)
+    for ax, v in zip("xyz", pos):
+        P.set(f"t{ax}", float(v))
+    return P
+
+
+def _yaw_facing(f):
+    """Yaw turning the template's +z (front) to horizontal direction ``f``."""
+    return math.atan2(f[0], f[2])
+
+
+def _left_of(yaw):
+    return np.array([math.cos(yaw), 0.0, -math.sin(yaw)])
+
+
+def _to_floor(h, P, floor=0.0):
+    low = _points(h.pose(P), {"left_foot", "right_foot", "left_shin", "right_shin"})[:, 1].min()
+    P.set("ty", P["ty"].value + floor - low)
+    return P
+
+
+def _set(P, name, deg, noise_deg=0.0, rng=None):
+    v = deg + (rng.normal(0, noise_deg) if rng is not None and noise_deg else 0.0)
+    P.set(name, v * RAD, clip=True)
+
+
+def _base_human(rng):
+    """T-pose with the arms relaxed at the sides and a little variation."""
+    h = _human()
+    P = h.parameters()
+    for p in list(P):
+        if p.vary and p.name.endswith((".rx", ".ry", ".rz")):
+            P.set(p.name, float(rng.normal(0, 4 * RAD)), clip=True)
+    _set(P, "left_upper_arm.rz", -rng.uniform(65, 85))
+    _set(P, "right_upper_arm.rz", rng.uniform(65, 85))
+    _set(P, "left_forearm.ry", -rng.uniform(0, 25))
+    _set(P, "right_forearm.ry", rng.uniform(0, 25))
+    return P
+
+
+def _crouch(P, rng, depth):
+    """Bend hips and knees (``depth`` 0 standing .. 1 full squat), feet flat."""
+    hip = -(15 + 100 * depth) + rng.normal(0, 5)
+    knee = 20 + 110 * depth + rng.normal(0, 5)
+    for side in ("left", "right"):
+        _set(P, f"{side}_thigh.rx", hip)
+        _set(P, f"{side}_shin.rx", knee)
+        _set(P, f"{side}_foot.rx", -(hip + knee) * 0.5)
+    for s in ("spine1", "spine2", "spine3"):
+        _set(P, f"{s}.rx", 8 + 12 * depth, 3, rng)
+
+
+# --------------------------------------------------------------------------
+# interaction poses
+def _reach_pose(obj_posed, obj, rng, crouch=None):
+    h = _human()
+    handles = obj_posed.handles()
+    leaf = list(handles)[rng.integers(len(handles))]
+    target = handles[leaf]
+    R0 = obj_posed.primitives[obj.root.name].matrix @ obj.root.matrix.T
+    c = obj_posed.primitives[obj.root.name].translation
+    front = R0 @ np.array([0.0, 0.0, 1.0])
+    front[1] = 0
+    front /= np.linalg.norm(front)
+    u = target - c
+    u[1] = 0
+    u = u / np.linalg.norm(u) if np.linalg.norm(u) > 0.05 else front
+    if u @ front < 0.3:
+        u = front
+    side = "right" if rng.random() < 0.5 else "left"
+    P = _base_human(rng)
+    if crouch is None:
+        crouch = float(np.clip((1.0 - target[1]) / 0.6, 0.0, 1.0)) if target[1] < 1.0 else 0.0
+    if crouch > 0:
+        _crouch(P, rng, crouch)
+    yaw = _yaw_facing(-u)
+    lateral = 0.17 if side == "right" else -0.17
+    d = rng.uniform(0.35, 0.5) + 0.4 * crouch  # squatting knees need room
+    pos = target + d * u + lateral * _left_of(yaw)
+    _place(P, yaw + rng.normal(0, 8 * RAD), (pos[0], 1.0, pos[2]))
+    _to_floor(h, P)
+    P, dist = reach(h, P, side, target + 0.05 * u)
+    return P, {"interaction": "reach", "hand": side, "leaf": leaf, "hand_to_handle_m": dist}
+
+
+def _sit_pose(obj_posed, obj, rng):
+    h = _human()
+    bed = obj_posed.primitives[obj.leaves[0].name]
+    pts = bed.surface(*_GRID)
+    top, zmax = pts[:, 1].max(), pts[:, 2].max()
+    P = _base_human(rng)
+    for side in ("left", "right"):
+        _set(P, f"{side}_thigh.rx", -90, 6, rng)
+        _set(P, f"{side}_shin.rx", 90, 8, rng)
+        _set(P, f"{side}_upper_arm.ry", (-1 if side == "left" else 1) * rng.uniform(10, 30))
+    half = 0.35 * bed.size[0]
+    _place(P, rng.normal(0, 10 * RAD), (rng.uniform(-half, half), top + 0.1, zmax - rng.uniform(0.2, 0.35)))
+    return P, {"interaction": "sit"}
+
+
+def _watch_pose(obj_posed, obj, rng):
+    h = _human()
+    c = obj_posed.primitives[obj.root.name].translation
+    R0 = obj_posed.primitives[obj.root.name].matrix @ obj.root.matrix.T
+    front = R0 @ np.array([0.0, 0.0, 1.0])
+    front[1] = 0
+    front /= np.linalg.norm(front)
+    d = rng.uniform(0.7, 1.6)
+    lateral = np.cross([0, 1, 0], front) * rng.uniform(-0.3, 0.3)
+    pos = c + d * front + lateral
+    P = _base_human(rng)
+    _set(P, "neck.rx", rng.uniform(5, 25))
+    _set(P, "head.rx", rng.uniform(5, 20))
+    to = c - pos
+    to[1] = 0
+    _place(P, _yaw_facing(to / np.linalg.norm(to)), (pos[0], 1.0, pos[2]))
+    _to_floor(h, P)
+    return P, {"interaction": "watch"}
+
+
+def _hold_pose(obj, po, rng):
+    """Pose the human with both arms forward, then place the object between
+    the hands and reach the hands to its sides (or handles)."""
+    h = _human()
+    P = _base_human(rng)
+    _set(P, "left_upper_arm.ry", -rng.uniform(45, 70))
+    _set(P, "right_upper_arm.ry", rng.uniform(45, 70))
+    _set(P, "left_upper_arm.rz", -rng.uniform(25, 45))
+    _set(P, "right_upper_arm.rz", rng.uniform(25, 45))
+    _set(P, "left_forearm.ry", -rng.uniform(40, 80))
+    _set(P, "right_forearm.ry", rng.uniform(40, 80))
+    yaw = rng.uniform(-math.pi, math.pi)
+    _place(P, yaw, (0.0, 1.0, 0.0))
+    _to_floor(h, P)
+    f = np.array([math.sin(yaw), 0.0, math.cos(yaw)])
+    left = _left_of(yaw)
+    mid = 0.5 * (wrist_position(h, P, "left") + wrist_position(h, P, "right"))
+    if obj.name == "big_scissors":
+        R = yaw_matrix(yaw - math.pi / 2) @ matrix_from_axis_angle([rng.normal(0, 0.15), 0, 0])
+        centre = mid + 0.32 * f
+    else:
+        R = yaw_matrix(yaw + math.pi)
+        if obj.name == "book":
+            R = R @ matrix_from_axis_angle([-rng.uniform(20, 50) * RAD, 0, 0])
+        lift = obj.root.size[1] if obj.name != "book" else 0.05
+        centre = mid + 0.05 * f + np.array([0, lift, 0])
+    from ..layout import set_root_pose as _srp
+
+    _srp(po, R, centre)
+    posed = obj.pose(po)
+    if obj.name == "big_scissors":
+        targets = {"right": np.asarray(posed.point(obj.root.name, [-0.3, 0, 0])).ravel(),
+                   "left": posed.handles()[obj.leaves[0].name]}
+    else:
+        half = float(np.max(posed.primitives[obj.root.name].size[[0, 2]]))
+        targets = {"left": centre + half * left, "right": centre - half * left}
+    dist = {}
+    for side, tgt in targets.items():
+        P, dist[side] = reach(h, P, side, tgt)
+    return P, {"interaction": "hold", "hand_to_object_m": dist}
+
+
+# --------------------------------------------------------------------------
+def jittered_template(name, rng, eps_jitter=0.15):
+    """The category's template with each part's shape exponents scaled by a
+    factor in ``1 +- eps_jitter`` (clipped to the bounds)."""
+    data = copy.deepcopy(_load_json(name))
+    for p in data["parts"]:
+        e = np.asarray(p["eps"]) * rng.uniform(1 - eps_jitter, 1 + eps_jitter, 2)
+        p["eps"] = np.clip(e, constants.EPS_MIN, constants.EPS_MAX).tolist()
+    return Template(data)
+
+
+def _object_world(obj, rng):
+    """Object parameters in the world: size jitter, a part state, on its support."""
+    po = obj.parameters()
+    for p in obj.parts:
+        for ax in ("sx", "sy", "sz"):
+            po.set(f"{p.name}.{ax}", rng.uniform(0.8, 1.2))
+    for leaf in obj.leaves:
+        lo, hi = leaf.joint.limits
+        q = leaf.joint.common if rng.random() < 0.2 else rng.uniform(lo, hi)
+        if obj.interaction == "sit":
+            q = rng.uniform(0.9 * hi, hi)  # one sits on an open bed
+        po.set(f"{leaf.name}.q", q)
+    sup = obj.data.get("support_height")
+    if sup is not None:
+        a_y = float(np.abs(obj.root.matrix @ obj.root.size)[1])
+        y = sup + a_y * (po[f"{obj.root.name}.sy"].value - 1.0)
+        _place(po, 0.0, (0.0, y, 0.0))
+    return po
+
+
+def _visible_fraction(points, camera):
+    uv = camera.project(points)
+    ok = (points[:, 2] > 0.05) & (uv[:, 0] >= 0) & (uv[:, 0] < camera.width) & (uv[:, 1] >= 0) & (uv[:, 1] < camera.height)
+    return float(ok.mean())
+
+
+def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
+    """Generate one scene (deterministic in ``(category, index, seed)``)."""
+    if category not in CATEGORIES:
+        raise ValueError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+    rng = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index)])
+    h = _human()
+    obj = jittered_template(category, rng)
+    po = _object_world(obj, rng)
+    kind = obj.interaction
+    if kind == "hold":
+        ph, info = _hold_pose(obj, po, rng)
+    else:
+        posed = obj.pose(po)
+        if kind == "sit":
+            ph, info = _sit_pose(posed, obj, rng)
+        elif kind == "watch":
+            ph, info = _watch_pose(posed, obj, rng)
+        else:
+            ph, info = _reach_pose(posed, obj, rng, crouch=rng.uniform(0.6, 0.9) if kind == "squat" else None)
+    world_h, world_o = h.pose(ph), obj.pose(po)
+    pts_h, pts_o = _points(world_h), _points(world_o)
+
+    # camera: full circle of azimuth, elevation -10..40 deg, distance so that
+    # at least half of each is in view and neither hides the other entirely
+    f = constants.default_focal(size, size) * rng.uniform(0.85, 1.2)
+    K = np.array([[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1.0]])
+    cam = Camera(K, size, size)
+    allp = np.vstack([pts_h, pts_o])
+    centre = 0.5 * (pts_h.mean(0) + pts_o.mean(0)) + rng.normal(0, 0.05, 3)
+    radius = np.linalg.norm(allp - centre, axis=1).max()
+    fov = 2 * math.atan(0.5 * size / f)
+    def to_camera(P, R_wc, t_wc):
+        Pc = P.copy()
+        R = matrix_from_axis_angle([P[f"rot_{a}"].value for a in "xyz"])
+        set_root_pose(Pc, *world_to_camera_pose(R, [P[f"t{a}"].value for a in "xyz"], R_wc, t_wc))
+        return Pc
+
+    chosen = None
+    for attempt in range(12):
+        az = rng.uniform(-math.pi, math.pi)
+        el = rng.uniform(-10, 40) * RAD
+        dist = radius / math.sin(fov / 2) * rng.uniform(0.75, 1.05)
+        for _ in range(8):
+            eye = centre + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+            R_wc, t_wc = look_at(eye, centre)
+            ch, co = pts_h @ R_wc.T + t_wc, pts_o @ R_wc.T + t_wc
+            inside = any(float(p.implicit(eye[None])[0]) < 1.2 for p in world_o.primitives.values())
+            if _visible_fraction(ch, cam) >= 0.5 and _visible_fraction(co, cam) >= 0.5 and not inside:
+                break
+            dist *= 1.15
+        ph_c, po_c = to_camera(ph, R_wc, t_wc), to_camera(po, R_wc, t_wc)
+        mh, mo = h.pose(ph_c), obj.pose(po_c)
+        both = render_masks({"human": mh, "object": mo}, cam)
+        vis_o = both["object"].sum() / max(render_masks({"object": mo}, cam)["object"].sum(), 1)
+        vis_h = both["human"].sum() / max(render_masks({"human": mh}, cam)["human"].sum(), 1)
+        chosen = (ph_c, po_c, mh, mo, az, el, dist, vis_h, vis_o)
+        if vis_o >= 0.3 and vis_h >= 0.3:
+            break
+    ph_c, po_c, mh, mo, az, el, dist, vis_h, vis_o = chosen
+    view = dict(azimuth_deg=math.degrees(az), elevation_deg=math.degrees(el), distance_m=float(dist),
+                visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
+    return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
+                   {**info, **view})
+
+
+def _model_gt(posed, params):
+    return {"primitives": posed.records(),
+            "parameters": {p.name: p.value for p in params}}
+
+
+def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info):
+    r = render({"human": mh, "object": mo}, cam)
+    bg = appearance.background((size, size), rng)
+    base = rng.uniform(0.1, 0.9, 3)
+    alb_o = np.tile(base, (len(obj.parts), 1))  # one material for all parts
+    image = appearance.shade(r, appearance.human_albedo(h.part_names, rng), alb_o, bg, rng)
+
+    gt_human, gt_object = r.instance == 1, r.instance == 2
+    parts = {}
+    for i, n in enumerate(h.part_names):
+        parts[f"human/{n}"] = gt_human & (r.part == i)
+    for i, n in enumerate(obj.part_names):
+        parts[f"object/{n}"] = gt_object & (r.part == i)
+    masks = {"human": corrupt_mask(gt_human, rng, noise), "object": corrupt_mask(gt_object, rng, noise)}
+
+    kp3 = mh.keypoints()
+    kp2 = cam.project(kp3)
+    det, kinfo = detect_keypoints(kp2, kp3[:, 2], r.depth, rng, noise)
+
+    iuv = np.zeros((size, size, 3), np.uint8)
+    n_h = len(h.part_names)
+    iuv[..., 0] = np.where(gt_human, r.part + 1, np.where(gt_object, r.part + 1 + n_h, 0))
+    iuv[..., 1] = np.round(255 * np.nan_to_num(r.uv[..., 0])).astype(np.uint8)
+    iuv[..., 2] = np.round(255 * np.nan_to_num(r.uv[..., 1])).astype(np.uint8)
+
+    R_obj = matrix_from_axis_angle([po[f"rot_{a}"].value for a in "xyz"])
+    gt = {
+        "id": sid,
+        "category": category,
+        "human": {**_model_gt(mh, ph), "height": constants.HUMAN_HEIGHT,
+                  "keypoints_3d": kp3.tolist(), "keypoints_2d": kp2.tolist()},
+        "object": {**_model_gt(mo, po), "part_states": obj.part_states(po),
+                   "rotation": quaternion_from_matrix(R_obj).tolist(),
+                   "translation": [po[f"t{a}"].value for a in "xyz"],
+                   "joint_types": {p.name: p.joint.type for p in obj.leaves}},
+        "camera": cam.to_dict(),
+        "iuv_index": {"background": 0, "human": {n: i + 1 for i, n in enumerate(h.part_names)},
+                      "object": {n: i + 1 + n_h for i, n in enumerate(obj.part_names)}},
+        "scene": {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in info.items()
+                  if not isinstance(v, dict)} | {k: v for k, v in info.items() if isinstance(v, dict)},
+        "keypoint_noise": {k: v.astype(int).tolist() for k, v in kinfo.items()},
+    }
+    return Scene(sid, category, image, cam, masks, det, gt,
+                 {"human": gt_human, "object": gt_object, "parts": parts}, iuv, r.depth, info)
+
+
+# --------------------------------------------------------------------------
+# whole datasets
+def split_ids(category, n, seed, train_fraction=0.7):
+    """Deterministic train/test ids of one category."""
+    rng = np.random.default_rng([int(seed), CATEGORIES.index(category), 7919])
+    order = rng.permutation(n)
+    n_train = int(round(train_fraction * n))
+    ids = [f"{category}_{i:04d}" for i in range(n)]
+    return sorted(ids[i] for i in order[:n_train]), sorted(ids[i] for i in order[n_train:])
+
+
+def _task(args):
+    import time
+
+    from .format import write_sample
+
+    category, index, seed, size, out = args
+    t = time.perf_counter()
+    scene = make_scene(category, index, seed, size)
+    write_sample(out / "samples" / scene.id, scene)
+    return scene.id, time.perf_counter() - t
+
+
+def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, train_fraction=0.7,
+               categories=None, progress=True):
+    """Generate a dataset folder (see docs/dataset.md).
+
+    Returns the dataset.json dict.  Raises FileExistsError when ``out``
+    already holds a dataset and ``overwrite`` is False.
+    """
+    import multiprocessing as mp
+    import shutil
+    import time
+    from pathlib import Path
+
+    from .. import __version__
+    from .format import FORMAT_NAME, FORMAT_VERSION, write_json
+
+    out = Path(out)
+    cats = list(categories or CATEGORIES)
+    for c in cats:
+        if c not in CATEGORIES:
+            raise ValueError(f"unknown category {c!r}; valid: {', '.join(CATEGORIES)}")
+    if int(per_category) < 1:
+        raise ValueError(f"per_category must be >= 1, got {per_category}")
+    if int(seed) < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    if not (0.0 <= train_fraction <= 1.0):
+        raise ValueError(f"train_fraction must lie in [0, 1], got {train_fraction}")
+    if (out / "dataset.json").exists():
+        if not overwrite:
+            raise FileExistsError(f"{out} already holds a dataset; pass overwrite=True (--overwrite) to replace it")
+        for sub in ("samples", "splits"):
+            shutil.rmtree(out / sub, ignore_errors=True)
+        (out / "dataset.json").unlink()
+    (out / "samples").mkdir(parents=True, exist_ok=True)
+    (out / "splits").mkdir(exist_ok=True)
+    tasks = [(c, i, int(seed), int(size), out) for c in cats for i in range(int(per_category))]
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), unit="scene", desc="sqfit synth")
+    seconds = []
+    if workers > 1:
+        ctx = mp.get_context("fork") if hasattr(os_module(), "fork") else mp.get_context("spawn")
+        with ctx.Pool(int(workers)) as pool:
+            for _sid, dt in pool.imap_unordered(_task, tasks, chunksize=1):
+                seconds.append(dt)
+                if bar:
+                    bar.update()
+    else:
+        for t in tasks:
+            seconds.append(_task(t)[1])
+            if bar:
+                bar.update()
+    if bar:
+        bar.close()
+    wall = time.perf_counter() - t0
+    train, test, counts = [], [], {}
+    for c in cats:
+        tr, te = split_ids(c, int(per_category), seed, train_fraction)
+        train += tr
+        test += te
+        counts[c] = {"train": len(tr), "test": len(te)}
+    (out / "splits" / "train.txt").write_text("".join(f"{i}\n" for i in train))
+    (out / "splits" / "test.txt").write_text("".join(f"{i}\n" for i in test))
+    meta = {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "categories": cats,
+        "counts": counts,
+        "total": len(tasks),
+        "generator": {"name": "sqfit synth", "sqfit_version": __version__, "seed": int(seed),
+                      "per_category": int(per_category), "size": int(size),
+                      "train_fraction": train_fraction, "noise": NoiseModel().to_dict()},
+        "timing": {"wall_seconds": wall, "workers": int(workers),
+                   "median_scene_seconds": float(np.median(seconds))},
+    }
+    write_json(out / "dataset.json", meta)
+    return meta
+
+
+def os_module():
+    import os
+
+    return os

@@ -1,0 +1,102 @@
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sqfit import metrics
+from sqfit.geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
+from sqfit.sample import sample_path
+
+
+@pytest.fixture(scope="module")
+def gt():
+    p = sample_path() / "samples" / "refrigerator_0001" / "gt.json"
+    return json.loads(p.read_text())
+
+
+def shifted(records, d):
+    out = copy.deepcopy(records)
+    for r in out:
+        r["translation"] = (np.asarray(r["translation"]) + d).tolist()
+    return out
+
+
+def test_chamfer_of_a_model_with_itself_is_zero(gt):
+    for key in ("human", "object"):
+        assert metrics.chamfer_cm(gt[key]["primitives"], gt[key]["primitives"]) == 0.0
+    row = metrics.evaluate_sample(gt, gt)
+    for k in ("human_chamfer_cm", "object_chamfer_cm", "rotation_error_deg", "part_state_error",
+              "translation_error_cm"):
+        assert row[k] == pytest.approx(0.0, abs=1e-9)
+    assert row["human_chamfer_aligned_cm"] < 0.05 and row["flip"] is False
+
+
+@pytest.mark.parametrize("d_cm", [3.0, 10.0])
+def test_a_known_translation_of_a_sphere(d_cm):
+    """A sphere of radius r moved by d << r: a point's distance to the moved
+    surface is d |cos theta|, whose mean over the sphere is d / 2 (plus the
+    sampling floor, about 0.1 cm)."""
+    rec = [{"name": "s", "size": [0.5, 0.5, 0.5], "eps": [1, 1], "translation": [0, 0, 3], "rotation": [1, 0, 0, 0]}]
+    c = metrics.chamfer_cm(shifted(rec, [0, 0, d_cm / 100]), rec)
+    assert c == pytest.approx(0.5 * d_cm, rel=0.1)
+
+
+@pytest.mark.parametrize("d_cm", [2.0, 10.0])
+def test_a_known_translation_of_a_scene(gt, d_cm):
+    """Every point has a partner exactly d away, so Chamfer <= d; sliding along
+    flat sides makes it smaller (0.1 d to 0.9 d measured), never zero."""
+    for key in ("human", "object"):
+        for direction in np.eye(3):
+            c = metrics.chamfer_cm(shifted(gt[key]["primitives"], direction * d_cm / 100), gt[key]["primitives"])
+            assert 0.05 * d_cm < c <= 1.02 * d_cm
+
+
+def test_human_height_normalisation(gt):
+    g = copy.deepcopy(gt)
+    g["human"]["height"] = 1.75 / 2  # a GT human half as tall: distances doubled
+    pred = {"human": {"primitives": shifted(gt["human"]["primitives"], [0.05, 0, 0])}}
+    a = metrics.evaluate_sample(pred, gt)["human_chamfer_cm"]
+    b = metrics.evaluate_sample(pred, g)["human_chamfer_cm"]
+    assert b == pytest.approx(2 * a)
+
+
+def test_procrustes_alignment_removes_a_similarity(gt):
+    R = matrix_from_axis_angle([0.1, -0.2, 0.05])
+    s, t = 1.1, np.array([0.3, -0.1, 0.4])
+    pred = {k: metrics.transform_records(gt[k]["primitives"], s, R, t) for k in ("human", "object")}
+    ref = {k: gt[k]["primitives"] for k in ("human", "object")}
+    al = metrics.aligned_chamfer_cm(pred, ref)
+    assert al["human"] < 0.1 and al["object"] < 0.1
+    assert metrics.chamfer_cm(pred["object"], ref["object"]) > 10
+
+
+def test_rotation_flip_and_part_state_errors(gt):
+    R = matrix_from_axis_angle([0, math.radians(150), 0])
+    q = quaternion_from_matrix(R)
+    assert metrics.rotation_error_deg(q, [1, 0, 0, 0]) == pytest.approx(150)
+    assert metrics.is_flip(150) and not metrics.is_flip(30)
+    e = metrics.part_state_errors({"door": 0.5, "drawer": 0.30}, {"door": 0.4, "drawer": 0.25},
+                                  {"door": "revolute", "drawer": "prismatic"})
+    assert e["door"] == pytest.approx(math.degrees(0.1)) and e["drawer"] == pytest.approx(5.0)
+    assert metrics.mask_iou(np.ones((4, 4), bool), np.eye(4, dtype=bool)) == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="shape"):
+        metrics.mask_iou(np.ones((4, 4)), np.ones((3, 3)))
+
+
+def test_tables_per_category_and_mean():
+    rows = [
+        {"category": "door", "human_chamfer_cm": 1.0, "object_chamfer_cm": 4.0, "flip": False, "rotation_error_deg": 10.0},
+        {"category": "door", "human_chamfer_cm": 3.0, "object_chamfer_cm": 6.0, "flip": True, "rotation_error_deg": 170.0},
+        {"category": "laptop", "human_chamfer_cm": 2.0, "object_chamfer_cm": None, "flip": None, "rotation_error_deg": None},
+    ]
+    summ = metrics.summarise(rows)
+    assert summ["categories"]["door"]["human_chamfer_cm"] == 2.0
+    assert summ["categories"]["door"]["flip"] == 0.5
+    assert summ["categories"]["laptop"]["object_chamfer_cm"] is None
+    assert summ["mean"]["human_chamfer_cm"] == 2.0  # mean over categories
+    md = metrics.format_table(summ)
+    assert "| door | 2 |" in md and "| mean |" in md
+    assert metrics.format_table(summ, "csv").splitlines()[0].startswith("category,n,")
+    assert json.loads(metrics.format_table(summ, "json"))["mean"]["n"] == 3
