@@ -6,5 +6,7 @@ nav:
   - Representation: representation.md
   - Mesh conversion: conversion.md
   - Rendering: rendering.md
+  - Synthetic benchmark: dataset.md
+  - Data format: data-format.md
   - Benchmarks: benchmarks.md
   - Dependencies: dependencies.md
