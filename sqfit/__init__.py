@@ -8,6 +8,7 @@ from .primitive import Superquadric
 from .templates.articulated import Parameter, Parameters
 from .templates.template import Template, categories, load_template
 from . import datasets, metrics
+from .fit import FitOptions, FitResult, fit
 
 __all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",
-           "load_template", "datasets", "metrics", "__version__"]
+           "load_template", "datasets", "metrics", "fit", "FitOptions", "FitResult", "__version__"]

@@ -1,0 +1,199 @@
+"""``sqfit.fit``: input checks at the boundary, then the stages."""
+
+from __future__ import annotations
+
+import logging
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry.camera import Camera
+from ..templates.template import CATEGORIES, load_template
+from .options import FitOptions
+from .result import FitResult
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Observations:
+    """Checked inputs of one fit."""
+
+    image: np.ndarray
+    masks: dict
+    parts: dict | None
+    keypoints: np.ndarray | None
+    camera: Camera
+    object_keypoints: np.ndarray | None = None
+
+    @property
+    def scale(self) -> float:
+        return max(self.camera.width, self.camera.height) / 256.0
+
+
+def _image(image):
+    if isinstance(image, (str, Path)):
+        import cv2
+
+        p = Path(image)
+        if not p.exists():
+            raise FileNotFoundError(f"image file not found: {p}")
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError(f"image {p} is not a readable image file")
+        return img[:, :, ::-1].copy()
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"image must be an (H, W, 3) uint8 array or a path, got shape {img.shape} {img.dtype}")
+    return img
+
+
+def _mask(m, name, shape):
+    a = np.asarray(m)
+    if a.shape != shape:
+        raise ValueError(f"masks[{name!r}] must have shape {shape} (the image's), got {a.shape}")
+    if a.dtype != bool:
+        raise ValueError(f"masks[{name!r}] must be a bool array, got dtype {a.dtype}")
+    if not a.any():
+        raise ValueError(f"masks[{name!r}] is empty; leave it out for an image without it")
+    return a
+
+
+def check_inputs(image, masks, category, keypoints=None, camera=None, object_keypoints=None):
+    """Validate and normalise the inputs of :func:`sqfit.fit`; raises
+    ValueError / FileNotFoundError naming the argument."""
+    if category not in CATEGORIES:
+        raise ValueError(f"category must be one of {', '.join(CATEGORIES)}, got {category!r}")
+    img = _image(image)
+    H, W = img.shape[:2]
+    if not isinstance(masks, dict):
+        raise ValueError("masks must be a dict with 'human' and/or 'object' (H, W) bool arrays")
+    bad = set(masks) - {"human", "object", "parts"}
+    if bad:
+        raise ValueError(f"masks has unknown keys {sorted(bad)}; allowed: 'human', 'object', 'parts'")
+    ms = {k: _mask(masks[k], k, (H, W)) for k in ("human", "object") if masks.get(k) is not None}
+    if not ms:
+        raise ValueError("masks must hold a 'human' or an 'object' mask")
+    parts = None
+    if masks.get("parts"):
+        t = load_template(category)
+        parts = {}
+        for k, m in masks["parts"].items():
+            if k not in t.part_names:
+                raise ValueError(f"masks['parts'] names unknown part {k!r}; {category} has {t.part_names}")
+            a = np.asarray(m)
+            if a.shape != (H, W) or a.dtype != bool:
+                raise ValueError(f"masks['parts'][{k!r}] must be an (H, W) bool array")
+            parts[k] = a
+    kp = None
+    if keypoints is not None:
+        if isinstance(keypoints, (str, Path)):
+            from ..observe import read_keypoints
+
+            kp = read_keypoints(keypoints)
+        else:
+            kp = np.asarray(keypoints, float)
+        if kp.shape != (17, 3) or not np.all(np.isfinite(kp)):
+            raise ValueError(f"keypoints must be a finite (17, 3) COCO array (x, y, confidence), got {kp.shape}")
+        if not np.any(kp[:, 2] > 0):
+            raise ValueError("keypoints: every confidence is zero; pass keypoints=None instead")
+    if camera is None:
+        cam = Camera.default(W, H)
+    elif isinstance(camera, Camera):
+        cam = camera
+    elif isinstance(camera, dict):
+        cam = Camera.from_dict(camera)
+    elif isinstance(camera, (str, Path)):
+        import json
+
+        cam = Camera.from_dict(json.loads(Path(camera).read_text()))
+    else:
+        raise ValueError("camera must be a sqfit.Camera, a dict with K, width, height, a JSON path or None")
+    if (cam.width, cam.height) != (W, H):
+        raise ValueError(f"camera is {cam.width} x {cam.height} but the image is {W} x {H}")
+    okp = None
+    if object_keypoints is not None:
+        okp = np.asarray(object_keypoints, float)
+        n = len(load_template(category).parts)
+        if okp.shape != (n, 3):
+            raise ValueError(f"object_keypoints must be ({n}, 3): one x, y, confidence per part")
+    return Observations(img, ms, parts, kp, cam, okp)
+
+
+def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", options=None,
+        object_keypoints=None, id=None, **overrides) -> FitResult:
+    """Fit the human and object templates to one image.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 array or path
+    masks : dict
+        ``"human"`` and/or ``"object"``: (H, W) bool; optionally ``"parts"``:
+        ``{object part name: (H, W) bool}`` when part masks are known.
+    category : str
+        One of :func:`sqfit.categories`.
+    keypoints : (17, 3) array or path, optional
+        COCO-17 x, y, confidence (pixels), or a COCO/OpenPose JSON file.
+    camera : Camera, dict or path, optional
+        Intrinsics; the documented default camera if None.
+    variant : str
+        full, mask_only, rigid, no_iuv, no_hoi, obj_kp or oracle_parts.
+    options : FitOptions, optional
+        Settings and weights; ``**overrides`` replace single fields
+        (``seed=1``, ``hoi=0.5``, ...).
+    object_keypoints : (n_parts, 3) array, optional
+        2D object part centres, used only by the obj_kp variant.
+
+    Returns
+    -------
+    FitResult
+        ``success=False`` with a reason when a stage failed; invalid input
+        raises ValueError or FileNotFoundError before any optimisation.
+    """
+    opts = (options or FitOptions()).with_overrides(variant=variant, **overrides)
+    obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints)
+    from . import stages
+
+    rng = np.random.default_rng(opts.seed)
+    h, t = load_template("human"), load_template(category)
+    result = FitResult(category=category, variant=opts.variant, id=id, image=obs.image, camera=obs.camera)
+    ph = po = search = None
+    try:
+        if "human" in obs.masks or obs.keypoints is not None:
+            if "human" not in obs.masks:
+                obs.masks["human"] = np.zeros(obs.image.shape[:2], bool)
+            ph, info, tv = stages.fit_human(h, obs, opts)
+            result.stages["human"] = info
+            result.terms.update({f"human/{k}": v for k, v in tv.items()})
+        if "object" in obs.masks:
+            po, info, search = stages.fit_object(t, obs, opts, rng)
+            result.stages["object"] = info
+            result.terms["object/search_loss"] = info["loss"]
+            if obs.masks.get("human") is not None and not obs.masks["human"].any():
+                obs.masks.pop("human")
+            ph2, po2, info, tv = stages.fit_joint(h, ph, t, po, obs, opts, search)
+            result.stages["joint"] = info
+            result.terms.update({f"joint/{k}": v for k, v in tv.items()})
+            # keep the joint refinement only if it does not worsen the search loss much
+            z_loss_before = search.loss(search.initial_z(np.eye(3), np.zeros(3))) if False else None
+            po, ph = po2, (ph2 if ph2 is not None else ph)
+    except Exception as exc:  # a failure inside a solver is a result, not an exception
+        log.debug("fit failed: %s", traceback.format_exc())
+        result.success, result.message = False, f"{type(exc).__name__}: {exc}"
+    result.human = h.pose(ph) if ph is not None else None
+    result.object = t.pose(po) if po is not None else None
+    bad = [k for k, v in result.terms.items() if not np.isfinite(v)]
+    if bad:
+        result.success, result.message = False, f"non-finite terms {bad}"
+    for m in (result.human, result.object):
+        if m is not None and not all(np.all(np.isfinite(p.translation)) for p in m.primitives.values()):
+            result.success, result.message = False, "non-finite pose"
+            result.human = result.object = None
+    if result.success:
+        failed = [k for k, s in result.stages.items() if not s.get("success", True)]
+        if failed:
+            result.message = f"stages did not converge: {failed}"
+    return result

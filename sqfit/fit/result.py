@@ -1,0 +1,155 @@
+"""FitResult: what a fit returns, its JSON form, export and pictures."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
+
+
+@dataclass
+class FitResult:
+    """The outcome of :func:`sqfit.fit`.
+
+    ``human`` and ``object`` are posed models (:class:`~sqfit.templates.template.PosedModel`)
+    or None when the image had no such mask; ``part_states`` are the object's
+    leaf joint values (radians or metres); ``terms`` the final value of each
+    term; ``stages`` per stage: evaluations, seconds, success and message.
+    ``success`` is False with a reason in ``message`` when a stage failed.
+    """
+
+    category: str
+    variant: str
+    human: object = None
+    object: object = None
+    success: bool = True
+    message: str = ""
+    terms: dict = field(default_factory=dict)
+    stages: dict = field(default_factory=dict)
+    id: str | None = None
+    image: np.ndarray | None = None
+    camera: object = None
+
+    @property
+    def part_states(self) -> dict:
+        return self.object.template.part_states(self.object.params) if self.object is not None else {}
+
+    @property
+    def seconds(self) -> float:
+        return float(sum(s.get("seconds", 0.0) for s in self.stages.values()))
+
+    def _model_dict(self, m, kind):
+        if m is None:
+            return None
+        d = {"primitives": m.records(), "parameters": {p.name: p.value for p in m.params}}
+        if kind == "object":
+            R = matrix_from_axis_angle([m.params[f"rot_{a}"].value for a in "xyz"])
+            d.update(part_states=self.part_states, rotation=quaternion_from_matrix(R).tolist(),
+                     translation=[m.params[f"t{a}"].value for a in "xyz"],
+                     joint_types={p.name: p.joint.type for p in m.template.leaves})
+        return d
+
+    def to_dict(self) -> dict:
+        """The gt.json keys (category, human.primitives, object.primitives,
+        object.part_states, object.rotation) plus id, variant, success,
+        message, terms and seconds."""
+        d = {
+            "id": self.id,
+            "category": self.category,
+            "variant": self.variant,
+            "success": bool(self.success),
+            "message": self.message,
+            "human": self._model_dict(self.human, "human"),
+            "object": self._model_dict(self.object, "object"),
+            "terms": {k: float(v) for k, v in self.terms.items()},
+            "seconds": self.seconds,
+            "stages": self.stages,
+        }
+        if self.camera is not None:
+            d["camera"] = self.camera.to_dict()
+        return d
+
+    def to_json(self, path=None) -> str:
+        s = json.dumps(self.to_dict(), indent=1)
+        if path is not None:
+            Path(path).write_text(s + "\n")
+        return s
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FitResult":
+        """Rebuild a result (posed models from the named parameters)."""
+        from ..geometry.camera import Camera
+        from ..templates.template import load_template
+
+        def model(md, name):
+            if not md:
+                return None
+            t = load_template(name)
+            P = t.parameters()
+            for k, v in md["parameters"].items():
+                P.set(k, v, clip=True)
+            return t.pose(P)
+
+        return cls(category=d["category"], variant=d.get("variant", "full"),
+                   human=model(d.get("human"), "human"), object=model(d.get("object"), d["category"]),
+                   success=bool(d.get("success", True)), message=d.get("message", ""),
+                   terms=dict(d.get("terms", {})), stages=dict(d.get("stages", {})), id=d.get("id"),
+                   camera=Camera.from_dict(d["camera"]) if d.get("camera") else None)
+
+    # output ----------------------------------------------------------------------
+    def export(self, path) -> Path:
+        """Write the fitted human and object as GLB, OBJ or PLY (named parts)."""
+        import trimesh
+
+        from ..io import export_scene
+
+        scene = trimesh.Scene()
+        for m in (self.human, self.object):
+            if m is not None:
+                sub = m.to_trimesh()
+                for node in sub.graph.nodes_geometry:
+                    T, g = sub.graph[node]
+                    scene.add_geometry(sub.geometry[g], node_name=node, geom_name=node, transform=T)
+        return export_scene(scene, path)
+
+    def overlay(self, image=None, alpha=0.55) -> np.ndarray:
+        """The image with the fitted parts rendered over it (H, W, 3) uint8."""
+        from ..render import render
+
+        img = self.image if image is None else image
+        if img is None or self.camera is None:
+            raise ValueError("overlay needs the image and camera (pass image=...)")
+        models = {k: m for k, m in (("human", self.human), ("object", self.object)) if m is not None}
+        if not models:
+            return np.asarray(img).copy()
+        r = render(models, self.camera)
+        out = np.asarray(img, float).copy()
+        hit = r.instance > 0
+        out[hit] = (1 - alpha) * out[hit] + alpha * r.rgb[hit]
+        return out.astype(np.uint8)
+
+    def _repr_html_(self) -> str:
+        import base64
+
+        import cv2
+
+        rows = "".join(f"<tr><td>{k}</td><td>{v:.4g}</td></tr>" for k, v in self.terms.items())
+        states = ", ".join(f"{k} = {v:.3f}" for k, v in self.part_states.items())
+        img = ""
+        if self.image is not None and self.camera is not None:
+            ok, buf = cv2.imencode(".png", self.overlay()[:, :, ::-1])
+            if ok:
+                img = f'<img src="data:image/png;base64,{base64.b64encode(buf).decode()}"/>'
+        status = "success" if self.success else f"failed: {self.message}"
+        return (f"<div><b>sqfit FitResult</b> {self.category} ({self.variant}), {status}, "
+                f"{self.seconds:.2f} s<br>part states: {states}<br>{img}"
+                f"<table><tr><th>term</th><th>value</th></tr>{rows}</table></div>")
+
+    def __repr__(self) -> str:
+        return (f"FitResult({self.category!r}, variant={self.variant!r}, success={self.success}, "
+                f"part_states={ {k: round(v, 3) for k, v in self.part_states.items()} }, "
+                f"seconds={self.seconds:.2f})")

@@ -1,0 +1,173 @@
+"""Object pose search on the fast silhouette renderer with NLopt.
+
+A compact vector ``z = (rotation vector (3), translation (3), log root scale
+(3), joint values (L))`` describes an object hypothesis (leaves keep the
+root's scale).  The loss compares the fast render with the observed masks:
+model pixels outside the object mask cost unless the human mask covers them
+(the object may be hidden there: occlusion-aware), object-mask pixels the
+model misses cost, and part labels that disagree with the given part masks or
+the IUV proxy cost.  The search tries rotation hypotheses (yaw about the up
+axis, so the front/back flip is among them, at a few camera elevations), fits
+translation and size for each by derivative-free NLopt, and refines the best
+few over all of ``z``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import nlopt
+import numpy as np
+
+from ..geometry.camera import look_at
+from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+from ..layout import yaw as yaw_matrix
+from ..render.fast import render_labels
+from ..render.scene import scene_arrays
+
+
+class ObjectSearch:
+    """Loss and optimisation of one object hypothesis vector ``z``."""
+
+    def __init__(self, template, camera, obs_object, obs_human, part_labels=None, weights=None,
+                 rigid=False, scale_prior=4.0, base_params=None):
+        self.t = template
+        self.cam = camera
+        self.obj = np.asarray(obs_object, bool)
+        self.hum = np.zeros_like(self.obj) if obs_human is None else np.asarray(obs_human, bool)
+        self.free = ~self.hum  # where a model pixel outside the object mask is an error
+        self.n_obj = max(int(self.obj.sum()), 1)
+        self.part_labels = part_labels
+        self.w_parts = 1.0 if weights is None else weights.parts
+        self.w_cov = 1.0 if weights is None else weights.object_coverage
+        self.w_scale = scale_prior
+        self.rigid = rigid
+        self.P0 = base_params if base_params is not None else template.parameters()
+        self.leaves = [p.name for p in template.leaves]
+        self.evals = 0
+        self.best = (math.inf, None)
+
+    # z <-> parameters --------------------------------------------------------
+    def bounds(self):
+        lo = [-2 * math.pi] * 3 + [-50.0, -50.0, 0.1] + [math.log(0.6)] * 3
+        hi = [2 * math.pi] * 3 + [50.0, 50.0, 100.0] + [math.log(1.6)] * 3
+        for n in self.leaves:
+            lim = self.t.part(n).joint.limits
+            lo.append(lim[0])
+            hi.append(lim[1])
+        return np.array(lo), np.array(hi)
+
+    def params(self, z):
+        P = self.P0.copy()
+        for k, ax in enumerate("xyz"):
+            P.set(f"rot_{ax}", z[k], clip=True)
+            P.set(f"t{ax}", z[3 + k], clip=True)
+        for p in self.t.parts:
+            for k, ax in enumerate(("sx", "sy", "sz")):
+                P.set(f"{p.name}.{ax}", math.exp(z[6 + k]), clip=True)
+        for k, n in enumerate(self.leaves):
+            q = self.t.part(n).joint.common if self.rigid else z[9 + k]
+            P.set(f"{n}.q", q, clip=True)
+        return P
+
+    def initial_z(self, R, t):
+        z = np.zeros(9 + len(self.leaves))
+        z[:3] = axis_angle_from_matrix(R)
+        z[3:6] = t
+        z[9:] = [self.t.part(n).joint.common for n in self.leaves]
+        return z
+
+    # loss ----------------------------------------------------------------------
+    def render(self, z):
+        posed = self.t.pose(self.params(z))
+        scene = scene_arrays({"object": posed})
+        return render_labels(scene, self.cam, labels=scene.part + 1)
+
+    def loss_terms(self, z):
+        lab = self.render(z)
+        model = lab > 0
+        fp = np.count_nonzero(model & ~self.obj & self.free)
+        fn = np.count_nonzero(self.obj & ~model)
+        out = {"silhouette": fp / self.n_obj, "coverage": fn / self.n_obj}
+        if self.part_labels is not None:
+            known = self.obj & model & (self.part_labels > 0)
+            out["parts"] = np.count_nonzero(known & (lab != self.part_labels)) / self.n_obj
+        out["scale"] = float(np.sum(np.asarray(z[6:9]) ** 2))
+        return out, lab
+
+    def loss(self, z):
+        terms, _ = self.loss_terms(z)
+        v = (terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
+             + self.w_scale * terms["scale"])
+        self.evals += 1
+        if v < self.best[0]:
+            self.best = (v, np.array(z, float))
+        return float(v)
+
+    def optimise(self, z0, free, max_evals, step=None):
+        """Derivative-free local optimisation (NLopt BOBYQA) of the entries
+        ``free`` (indices) of ``z``; returns ``(z, loss)``."""
+        z0 = np.array(z0, float)
+        lo, hi = self.bounds()
+        idx = np.asarray(free)
+        if self.rigid:
+            idx = idx[idx < 9]
+        if len(idx) == 0:
+            return z0, self.loss(z0)
+        x0 = np.clip(z0[idx], lo[idx] + 1e-9, hi[idx] - 1e-9)
+        best = [self.loss(z0), z0.copy()]
+
+        def f(x, grad):
+            z = z0.copy()
+            z[idx] = x
+            v = self.loss(z)
+            if v < best[0]:
+                best[0], best[1] = v, z
+            return v
+
+        opt = nlopt.opt(nlopt.LN_BOBYQA, len(idx))
+        opt.set_lower_bounds(lo[idx])
+        opt.set_upper_bounds(hi[idx])
+        opt.set_min_objective(f)
+        opt.set_maxeval(int(max_evals))
+        opt.set_xtol_rel(1e-4)
+        if step is not None:
+            opt.set_initial_step(np.asarray(step, float)[idx])
+        try:
+            opt.optimize(x0)
+        except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+            pass  # keep the best point seen
+        return best[1], best[0]
+
+
+def rotation_hypotheses(n_yaw, elevations_deg, up_tilts_deg=(0.0,)):
+    """Object rotations (template frame to camera) for an upright object seen
+    from camera elevations ``elevations_deg`` at ``n_yaw`` yaws about its up
+    axis (so facing the camera and the front/back flip are both included)."""
+    out = []
+    for el in elevations_deg:
+        e = math.radians(el)
+        R_wc, _ = look_at(np.array([0.0, math.sin(e), math.cos(e)]), np.zeros(3))
+        for tilt in up_tilts_deg:
+            Rt = matrix_from_axis_angle([math.radians(tilt), 0, 0])
+            for k in range(n_yaw):
+                out.append(R_wc @ yaw_matrix(2 * math.pi * k / n_yaw) @ Rt)
+    return out
+
+
+def initial_translation(search, R, camera):
+    """Translation placing the hypothesis on the object mask's centroid ray at
+    the depth whose silhouette area matches the mask's (occluded pixels
+    counted at half weight)."""
+    ys, xs = np.nonzero(search.obj)
+    cu, cv = xs.mean(), ys.mean()
+    ray = camera.rays(np.array([[cu, cv]]))[0]
+    z_ref = 3.0
+    lab = search.render(search.initial_z(R, ray * z_ref))
+    a_ref = max(np.count_nonzero(lab), 1)
+    y0, y1, x0, x1 = ys.min(), ys.max(), xs.min(), xs.max()
+    my, mx = int(0.2 * (y1 - y0 + 1)), int(0.2 * (x1 - x0 + 1))
+    hidden = np.count_nonzero(search.hum[max(y0 - my, 0): y1 + my + 1, max(x0 - mx, 0): x1 + mx + 1])
+    area = search.obj.sum() + 0.5 * hidden
+    z = z_ref * math.sqrt(a_ref / max(area, 1))
+    return ray * z

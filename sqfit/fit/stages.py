@@ -1,0 +1,365 @@
+"""The fitting stages: human, object, then both together.
+
+- Human (SMPLify-style, CasADi least squares): global orientation and depth
+  from the keypoints with the limbs held, from four body yaws (so the
+  180-degree flipped orientation is tried); then every joint with a strong
+  pose prior; then with the human mask's silhouette term and a weaker prior.
+  Metric scale comes from the 1.75 m body.
+- Object (NLopt on the fast renderer, :mod:`sqfit.fit.search`): rotation
+  hypotheses about the up axis at a few camera elevations, translation and
+  size for each, the best few refined over rotation, translation, size and
+  joint values; part masks or the IUV proxy enter here.
+- Joint (CasADi least squares): object pose, size and joints with the human's
+  root, under silhouette, contour coverage, part, keypoint, scale-prior, HOI
+  and interpenetration terms.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from functools import lru_cache
+from importlib import resources
+
+import casadi as ca
+import cv2
+import numpy as np
+
+from .. import observe
+from ..geometry.camera import project_xy
+from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+from ..layout import yaw as yaw_matrix
+from ..templates.human import COCO17
+from . import terms
+from .problem import LeastSquares, dt_lookup
+from .search import ObjectSearch, initial_translation, rotation_hypotheses
+
+RELAXED = {"left_upper_arm.rz": -1.3, "right_upper_arm.rz": 1.3}
+PRIOR_STD = 1.0  # radians: the prior's spread, scaled by the stage weight
+
+
+@lru_cache(maxsize=1)
+def hoi_statistics():
+    """Expected HOI directions per category, from the synthetic train split
+    (tools/make_hoi_stats.py)."""
+    f = resources.files("sqfit.fit").joinpath("data", "hoi_stats.json")
+    return json.loads(f.read_text()) if f.is_file() else {}
+
+
+def _subset_problem(P, free_names):
+    Q = P.copy()
+    for p in list(Q):
+        Q.set(p.name, vary=p.name in free_names and p.max > p.min)
+    return Q
+
+
+def _symbolic(Q):
+    n = len(Q.vector())
+    return ca.SX.sym("x", n)
+
+
+# --------------------------------------------------------------------------
+# human
+BONES = (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_shoulder", "left_hip"),
+         ("right_shoulder", "right_hip"), ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"),
+         ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"), ("left_hip", "left_knee"),
+         ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"))
+
+
+def _torso_init(h, obs):
+    """Pelvis position from the keypoints (or the mask): the depth is
+    ``f L / l`` for the least foreshortened bones (a bone's image length
+    ``l`` only shrinks when it turns away from the image plane; the second
+    smallest estimate is taken, robust to one bad detection)."""
+    kp = obs.keypoints
+    f = obs.camera.focal
+    idx = {n: i for i, n in enumerate(COCO17)}
+    kp3 = np.asarray(terms.human_keypoints_3d(h, h.pose().values), float).reshape(17, 3)
+    zs = []
+    if kp is not None:
+        for a, b in BONES:
+            i, j = idx[a], idx[b]
+            if kp[i, 2] > 0 and kp[j, 2] > 0:
+                l2 = np.linalg.norm(kp[i, :2] - kp[j, :2])
+                if l2 > 2.0:
+                    zs.append(f * np.linalg.norm(kp3[i] - kp3[j]) / l2)
+    torso = [idx[n] for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]
+    det = [i for i in torso if kp is not None and kp[i, 2] > 0]
+    if len(zs) >= 2 and det:
+        z = sorted(zs)[1]
+        hips = [i for i in det if COCO17[i].endswith("hip")]
+        c = kp[hips or det, :2].mean(0)
+    else:
+        m = obs.masks.get("human")
+        if m is None or not m.any():
+            return np.array([0.0, 0.0, 3.0])
+        ys, xs = np.nonzero(m)
+        z = f * 1.6 / max(np.ptp(ys), 1.0)
+        c = np.array([xs.mean(), ys.mean()])
+    return obs.camera.rays(c[None])[0] * z
+
+
+def fit_human(h, obs, opts):
+    """Fit the human; returns ``(params, info)``."""
+    t0 = time.perf_counter()
+    w = opts.weights
+    sigma = w.keypoint_sigma_px * obs.scale
+    K = obs.camera.K
+    px = 1.0 / obs.scale  # pixel residuals are measured at 256 px
+    P = h.parameters()
+    for k, v in RELAXED.items():
+        P.set(k, v)
+    t_init = _torso_init(h, obs)
+    for ax, v in zip("xyz", t_init):
+        P.set(f"t{ax}", float(v))
+    joint_names = [p.name for p in P if p.vary and p.name.endswith((".rx", ".ry", ".rz"))]
+    prior_mean = [RELAXED.get(n, 0.0) for n in joint_names]
+    info = {"evaluations": 0}
+    mask = obs.masks.get("human")
+    # occlusion-aware: human samples over the object mask may be hidden there
+    allowed = mask | obs.masks["object"] if "object" in obs.masks and mask is not None else mask
+    dt = observe.outside_distance(allowed) * px if mask is not None and mask.any() else None
+    kp = obs.keypoints if obs.keypoints is not None and np.any(obs.keypoints[:, 2] > 0) else None
+
+    def solve(Q, blocks_fn, max_nfev):
+        x = _symbolic(Q)
+        m = h.pose(Q, x)
+        blocks = blocks_fn(m, Q.values(x))
+        prob = LeastSquares(x, blocks)
+        lo, hi = Q.bounds()
+        xv, inf = prob.solve(Q.vector(), lo, hi, max_nfev)
+        info["evaluations"] += inf["evaluations"]
+        return Q.updated(xv), inf, prob.terms(xv)
+
+    def kp_block(m, values, only=None, sig=None):
+        if kp is None:
+            return []
+        obs_kp = kp if only is None else np.where(np.isin(np.arange(17), only)[:, None], kp, 0.0)
+        return [r * px for r in terms.keypoint_residuals(terms.human_keypoints_3d(h, values), K, obs_kp,
+                                                          sig or sigma)]
+
+    def prior_block(values):
+        return terms.pose_prior_residuals(values, joint_names, prior_mean, [PRIOR_STD] * len(joint_names))
+
+    if kp is None:
+        # no keypoints: an upright person on the mask, facing the camera
+        info.update(success=mask is not None and mask.any(), message="no keypoints: upright pose from the mask",
+                    seconds=time.perf_counter() - t0)
+        return P, info, {}
+
+    # stage A: orientation and depth, limbs held, from four body yaws
+    starts = []
+    wide = 4.0 * sigma
+    yaws = (0.0, math.pi, 0.5 * math.pi, -0.5 * math.pi) if opts.human_flip else (0.0,)
+    for yaw in yaws:
+        Q = P.copy()
+        R = matrix_from_axis_angle([math.pi, 0, 0]) @ yaw_matrix(yaw)
+        for ax, v in zip("xyz", axis_angle_from_matrix(R)):
+            Q.set(f"rot_{ax}", float(v))
+        Q = _subset_problem(Q, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
+        rigid_kp = [i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose"]
+        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v, rigid_kp, wide))}, 40)
+        starts.append((inf["cost"], yaw, Q))
+    starts.sort(key=lambda a: a[0])
+    # stage B: all joints, strong prior, a wide robust scale; the two best
+    # orientations compete and the better fit is kept
+    free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names}
+    best = None
+    for _, yaw, Q in starts[:2]:
+        Q = _subset_problem(Q, free)
+        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v, None, wide)),
+                                            "pose_prior": (4 * w.human_pose_prior, prior_block(v))},
+                           opts.ipopt_iterations)
+        if best is None or inf["cost"] < best[1]["cost"]:
+            best = (Q, inf, yaw)
+    Q, inf, info["yaw_start"] = best
+    # stage C: with the silhouette, weaker prior
+    if dt is not None and w.human_silhouette > 0:
+        look = dt_lookup(dt, True)
+        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v)),
+                                            "pose_prior": (w.human_pose_prior, prior_block(v)),
+                                            "human_silhouette": (w.human_silhouette,
+                                                                 terms.silhouette_residuals(terms.primitive_samples(m.raw), K, look))},
+                           opts.ipopt_iterations)
+    for p in list(Q):
+        Q.set(p.name, vary=h.parameters()[p.name].vary)
+    info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
+    return Q, info, tv
+
+
+# --------------------------------------------------------------------------
+# object
+def part_label_map(template, part_masks):
+    """Label image (template part index + 1) from ``{part: mask}``."""
+    lab = None
+    for i, p in enumerate(template.parts):
+        m = part_masks.get(p.name)
+        if m is None:
+            continue
+        if lab is None:
+            lab = np.zeros(m.shape, np.int32)
+        lab[np.asarray(m, bool)] = i + 1
+    return lab
+
+
+def fit_object(t, obs, opts, rng):
+    """Search and refine the object; returns ``(params, info, search)``."""
+    t0 = time.perf_counter()
+    given = obs.parts if (obs.parts and opts.use_parts) else None
+    labels = part_label_map(t, given) if given else None
+    search = ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), labels, opts.weights,
+                          rigid=opts.rigid, scale_prior=opts.weights.scale_prior)
+    edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
+    hyps = []
+    for R in rotation_hypotheses(opts.yaw_hypotheses, opts.elevation_hypotheses):
+        z = search.initial_z(R, initial_translation(search, R, obs.camera))
+        hyps.append((search.loss(z), z))
+    hyps.sort(key=lambda a: a[0])
+    n_leaves = len(t.leaves)
+    coarse = []
+    for _, z in hyps[: max(2 * opts.keep_hypotheses, 4)]:
+        zt, v = search.optimise(z, [3, 4, 5, 6, 7, 8], 40, step=np.r_[[0.1] * 3, [0.05, 0.05, 0.2], [0.1] * 3, [0.2] * n_leaves])
+        coarse.append((v, zt))
+    coarse.sort(key=lambda a: a[0])
+    full = list(range(9 + n_leaves))
+    step = np.r_[[0.15] * 3, [0.03, 0.03, 0.1], [0.1] * 3, [0.3] * n_leaves]
+    refined = []
+    for _, z in coarse[: opts.keep_hypotheses]:
+        zt, v = search.optimise(z, full, opts.search_evals, step=step)
+        refined.append((v, zt))
+    refined.sort(key=lambda a: a[0])
+    best_v, best_z = refined[0]
+    if edges is not None and opts.proxy_rounds > 0 and n_leaves > 0:
+        # IUV proxy: segment the object mask along image edges, seeded by the
+        # current hypothesis' part layout, then refit the parts against it
+        for _ in range(opts.proxy_rounds):
+            expected = search.render(best_z)
+            search.part_labels = observe.iuv_proxy_labels(edges, obs.masks["object"], expected)
+            cand = [search.optimise(z, full, opts.search_evals // 2, step=step) for _, z in refined[:2]]
+            cand.sort(key=lambda a: a[1])
+            best_z, best_v = cand[0]
+            refined = [(best_v, best_z)] + refined[1:]
+    P = search.params(best_z)
+    info = {"evaluations": search.evals, "seconds": time.perf_counter() - t0, "success": True,
+            "message": "", "hypotheses": len(hyps), "loss": float(best_v)}
+    return P, info, search
+
+
+# --------------------------------------------------------------------------
+# joint
+def _contour_points(mask, hum, n=48, margin=3):
+    m = mask.astype(np.uint8)
+    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return np.zeros((0, 2))
+    pts = np.vstack([c[:, 0, :] for c in cs]).astype(float)
+    if hum is not None and hum.any():
+        near = cv2.dilate(hum.astype(np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8)).astype(bool)
+        pts = pts[~near[pts[:, 1].astype(int), pts[:, 0].astype(int)]]
+    if len(pts) > n:
+        pts = pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+    return pts
+
+
+def _coverage_residuals(contour, samples, K, tau=2.0):
+    """Soft distance (pixels) from each observed contour point to the nearest
+    projected model sample."""
+    us, vs = [], []
+    for x, y, z in samples:
+        u, v = project_xy(K, x, y, z)
+        us.append(u)
+        vs.append(v)
+    U, V = ca.vertcat(*us), ca.vertcat(*vs)
+    res = []
+    for px, py in contour:
+        d = ca.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
+        res.append(-tau * ca.log(ca.sum1(ca.exp(-d / tau)) + 1e-30))
+    return res
+
+
+def fit_joint(h, ph, t, po, obs, opts, search):
+    """Refine object pose, size and joints together with the human's root."""
+    t0 = time.perf_counter()
+    w = opts.weights
+    K = obs.camera.K
+    hum = obs.masks.get("human")
+    allowed = obs.masks["object"] | (hum if hum is not None else False)
+    px = 1.0 / obs.scale
+    look = dt_lookup(observe.outside_distance(allowed) * px, True)
+    contour = _contour_points(obs.masks["object"], hum)
+    obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
+    if not opts.rigid:
+        obj_free |= {f"{p.name}.q" for p in t.leaves}
+    Qo = _subset_problem(po, obj_free)
+    human_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"} if ph is not None else set()
+    Qh = _subset_problem(ph, human_free) if ph is not None else None
+    no, nh = len(Qo.vector()), (len(Qh.vector()) if Qh is not None else 0)
+    x = ca.SX.sym("x", no + nh)
+    mo = t.pose(Qo, x[:no])
+    vo = Qo.values(x[:no])
+    # leaves keep the root's size in the search; let them follow it here too
+    for p in t.leaves:
+        for a in ("sx", "sy", "sz"):
+            vo[f"{p.name}.{a}"] = vo[f"{t.root.name}.{a}"]
+    from ..templates.articulated import pose_object
+
+    raw_o = pose_object(t, vo)
+    samples_o = terms.primitive_samples(raw_o)
+    blocks = {"object_silhouette": (w.object_silhouette, terms.silhouette_residuals(samples_o, K, look))}
+    if len(contour):
+        blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in _coverage_residuals(contour, samples_o, K)])
+    labels = search.part_labels if search is not None else None
+    if labels is not None and w.parts > 0 and opts.use_parts:
+        pres = []
+        for i, p in enumerate(t.parts):
+            region = (labels == i + 1) | (hum if hum is not None else False)
+            if not (labels == i + 1).any():
+                continue
+            pl = dt_lookup(observe.outside_distance(region) * px, True)
+            pres += terms.silhouette_residuals([samples_o[i]], K, pl)
+        blocks["parts"] = (w.parts * 0.05, pres)
+    blocks["scale_prior"] = (w.scale_prior * 100.0, terms.scale_prior_residuals(
+        [ca.log(vo[f"{t.root.name}.{a}"]) for a in ("sx", "sy", "sz")]))
+    if Qh is not None:
+        mh = h.pose(Qh, x[no:])
+        vh = Qh.values(x[no:])
+        kp3 = terms.human_keypoints_3d(h, vh)
+        if obs.keypoints is not None:
+            blocks["keypoints"] = (w.keypoints, [r * px for r in terms.keypoint_residuals(
+                kp3, K, obs.keypoints, w.keypoint_sigma_px * obs.scale)])
+        stats = hoi_statistics().get(t.name)
+        if opts.use_hoi and stats and w.hoi > 0:
+            R_obj = matrix_from_axis_angle(ca.vertcat(vo["rot_x"], vo["rot_y"], vo["rot_z"]))
+            centres = terms.object_part_centres(t, vo)
+            gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
+            blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
+        if w.interpenetration > 0:
+            samples_h = terms.primitive_samples(mh.raw)
+            blocks["interpenetration"] = (w.interpenetration,
+                                          terms.interpenetration_residuals(samples_o, mh.raw)
+                                          + terms.interpenetration_residuals(samples_h, raw_o))
+    if opts.use_object_keypoints and obs.object_keypoints is not None:
+        centres = terms.object_part_centres(t, vo)
+        blocks["object_keypoints"] = (max(w.object_keypoints, 1.0),
+                                      terms.keypoint_residuals(centres, K, obs.object_keypoints,
+                                                               w.keypoint_sigma_px * obs.scale))
+    prob = LeastSquares(x, blocks)
+    lo = np.r_[Qo.bounds()[0], Qh.bounds()[0] if Qh is not None else []]
+    hi = np.r_[Qo.bounds()[1], Qh.bounds()[1] if Qh is not None else []]
+    x0 = np.r_[Qo.vector(), Qh.vector() if Qh is not None else []]
+    before = prob.terms(x0)
+    xv, inf = prob.solve(x0, lo, hi, opts.ipopt_iterations)
+    po2 = Qo.updated(xv[:no])
+    for p in t.leaves:
+        for a in ("sx", "sy", "sz"):
+            po2.set(f"{p.name}.{a}", po2[f"{t.root.name}.{a}"].value, clip=True)
+    ph2 = Qh.updated(xv[no:]) if Qh is not None else None
+    if ph2 is not None:
+        for p in list(ph2):
+            ph2.set(p.name, vary=h.parameters()[p.name].vary)
+    for p in list(po2):
+        po2.set(p.name, vary=t.parameters()[p.name].vary)
+    info = {"evaluations": inf["evaluations"], "seconds": time.perf_counter() - t0, "success": inf["success"],
+            "message": inf["message"], "cost_before": float(sum(before.values())), "cost_after": inf["cost"]}
+    return ph2, po2, info, prob.terms(xv)

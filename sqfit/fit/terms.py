@@ -1,0 +1,141 @@
+"""Residual terms of the fits, one function each, one shape of signature.
+
+Every term takes posed geometry (numbers or CasADi expressions, through
+:mod:`sqfit.geometry.backend`) and fixed observations, and returns a flat
+list of residuals whose squares the optimiser sums; the weight is applied by
+the caller as ``sqrt(weight) * residual``.  The same code evaluates numpy
+values (for reporting and tests) and builds CasADi expressions (for the local
+least squares).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import superquadric as sq
+from ..geometry.backend import TINY, is_symbolic, ops_for
+from ..geometry.camera import project_xy
+from ..templates.articulated import human_point, human_transforms, object_point
+from ..templates.human import COCO17
+
+#: Surface angles sampled on every primitive for silhouette and contact terms.
+SAMPLE_ETA = np.repeat(np.linspace(-1.2, 1.2, 5), 8)
+SAMPLE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 8, endpoint=False), 5)
+
+
+def _flat(values):
+    out = []
+    for v in values:
+        if is_symbolic(v):
+            import casadi
+
+            out += [v[i] for i in range(v.numel())]
+        else:
+            out += list(np.ravel(v))
+    return out
+
+
+def human_keypoints_3d(template, values):
+    """The 17 COCO keypoints as a list of (x, y, z), numbers or CasADi."""
+    T = human_transforms(template, values)
+    pts = []
+    for name in COCO17:
+        part, p = template.keypoints[name]
+        w = human_point(template, values, part, p, T)
+        pts.append((w[0], w[1], w[2]))
+    return pts
+
+
+def primitive_samples(raw):
+    """Surface samples of posed primitives ``{name: (size, eps, t, R)}`` as a
+    list of (x, y, z) arrays/expressions, one per primitive."""
+    return [sq.surface(SAMPLE_ETA, SAMPLE_OMEGA, *raw[name]) for name in raw]
+
+
+# --------------------------------------------------------------------------
+def keypoint_residuals(points3d, K, observed, sigma):
+    """Geman-McClure residuals of projected 3D points against 2D detections.
+
+    ``observed`` (n, 3): x, y, confidence (0 = missing).  Each residual is
+    ``sqrt(c) * sigma * e / sqrt(sigma^2 + e^2)`` with ``e`` the pixel error,
+    so its square is the Geman-McClure penalty: quadratic for small errors,
+    bounded by ``c * sigma^2`` for outliers and left/right swaps.
+    """
+    res = []
+    for (x, y, z), (u0, v0, c) in zip(points3d, observed):
+        if c <= 0:
+            continue
+        ops = ops_for(x, y, z)
+        u, v = project_xy(K, x, y, z)
+        e = ops.sqrt((u - u0) ** 2 + (v - v0) ** 2 + TINY)
+        res.append(np.sqrt(c) * sigma * e / ops.sqrt(sigma**2 + e**2))
+    return res
+
+
+def silhouette_residuals(samples, K, lookup):
+    """Distance (pixels) outside the allowed region of each projected sample.
+
+    ``lookup(u, v)`` interpolates an outside-distance map (0 inside the
+    region): numpy or CasADi, the same formula.
+    """
+    res = []
+    for x, y, z in samples:
+        u, v = project_xy(K, x, y, z)
+        res += _flat([lookup(u, v)])
+    return res
+
+
+def pose_prior_residuals(values, names, mean, std):
+    """``(value - mean) / std`` for each named joint angle (radians)."""
+    return [(values[n] - m) / s for n, m, s in zip(names, mean, std)]
+
+
+def scale_prior_residuals(log_scales):
+    """Log scale factors toward 1 (the template's real-world size)."""
+    return list(log_scales)
+
+
+def hoi_residuals(kp3d, centres, R_obj, expected, gate):
+    """The paper's HOI term: ``1 - cos(v_ij, v_hat_ij)`` with ``v_ij`` from
+    human keypoint i to object part centre j, ``v_hat`` the expected direction
+    in the object's frame (rotated by ``R_obj``), for the pairs with
+    ``gate[i, j] > 0`` (pairs that are close in the category's training
+    statistics)."""
+    res = []
+    for i, p in enumerate(kp3d):
+        for j, c in enumerate(centres):
+            g = gate[i][j]
+            if g <= 0:
+                continue
+            e = expected[i][j]
+            ops = ops_for(p[0], c[0], R_obj)
+            vx, vy, vz = c[0] - p[0], c[1] - p[1], c[2] - p[2]
+            ex = ops.entry(R_obj, 0, 0) * e[0] + ops.entry(R_obj, 0, 1) * e[1] + ops.entry(R_obj, 0, 2) * e[2]
+            ey = ops.entry(R_obj, 1, 0) * e[0] + ops.entry(R_obj, 1, 1) * e[1] + ops.entry(R_obj, 1, 2) * e[2]
+            ez = ops.entry(R_obj, 2, 0) * e[0] + ops.entry(R_obj, 2, 1) * e[1] + ops.entry(R_obj, 2, 2) * e[2]
+            n = ops.sqrt(vx * vx + vy * vy + vz * vz + TINY)
+            res.append(np.sqrt(g) * (1.0 - (vx * ex + vy * ey + vz * ez) / n))
+    return res
+
+
+def interpenetration_residuals(samples, raw_other):
+    """Depth (metres) of sample points inside the primitives of the other
+    model: ``max(0, |x| (1 - F^(e1/2)))``, the radial depth scaled by the
+    point's relative radius, measured from the primitive's
+    centre, the superquadric's own implicit function (no voxels, no SDF)."""
+    res = []
+    for xyz in samples:
+        for size, eps, t, R in raw_other.values():
+            local = sq.world_to_local(list(xyz), t, R)
+            ops = ops_for(*local, size, t)
+            F = sq.inside_outside_local(local, size, eps)
+            r = ops.sqrt(local[0] ** 2 + local[1] ** 2 + local[2] ** 2 + TINY)
+            e1 = ops.param(eps, 0)
+            res += _flat([ops.maximum(0.0, r * (1.0 - F ** (e1 / 2.0)))])
+    return res
+
+
+def object_part_centres(template, values):
+    """Posed centres of the object's parts (the paper's object keypoints)."""
+    return [tuple(object_point(template, values, p.name, p.translation)[k] for k in range(3))
+            for p in template.parts]
