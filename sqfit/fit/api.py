@@ -169,17 +169,23 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
             result.stages["human"] = info
             result.terms.update({f"human/{k}": v for k, v in tv.items()})
         if "object" in obs.masks:
-            po, info, search = stages.fit_object(t, obs, opts, rng)
+            po, info, search = stages.fit_object(t, obs, opts, rng, ph)
             result.stages["object"] = info
             result.terms["object/search_loss"] = info["loss"]
             if obs.masks.get("human") is not None and not obs.masks["human"].any():
                 obs.masks.pop("human")
-            ph2, po2, info, tv = stages.fit_joint(h, ph, t, po, obs, opts, search)
-            result.stages["joint"] = info
-            result.terms.update({f"joint/{k}": v for k, v in tv.items()})
-            # keep the joint refinement only if it does not worsen the search loss much
-            z_loss_before = search.loss(search.initial_z(np.eye(3), np.zeros(3))) if False else None
-            po, ph = po2, (ph2 if ph2 is not None else ph)
+            if opts.joint_stage:
+                ph2, po2, info, tv = stages.fit_joint(h, ph, t, po, obs, opts, search)
+                # the joint stage may trade image evidence for contact and
+                # priors, but not explain the image clearly worse
+                before = search.image_loss(search.z_from_params(po))
+                after = search.image_loss(search.z_from_params(po2))
+                info["image_loss_before"], info["image_loss_after"] = before, after
+                info["accepted"] = bool(after <= 1.1 * before + 0.02)
+                result.stages["joint"] = info
+                result.terms.update({f"joint/{k}": v for k, v in tv.items()})
+                if info["accepted"]:
+                    po, ph = po2, (ph2 if ph2 is not None else ph)
     except Exception as exc:  # a failure inside a solver is a result, not an exception
         log.debug("fit failed: %s", traceback.format_exc())
         result.success, result.message = False, f"{type(exc).__name__}: {exc}"

@@ -23,6 +23,7 @@ class Weights:
     scale_prior: float = 4.0  # (log scale)^2 toward the template's real-world size
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
+    floor: float = 20.0  # floor-standing objects: root height above the person's floor, metres^2
 
 
 @dataclass(frozen=True)
@@ -37,9 +38,10 @@ class FitOptions:
     elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees
     keep_hypotheses: int = 3  # refined fully
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
-    ipopt_iterations: int = 60
+    ipopt_iterations: int = 40  # Gauss-Newton iterations per CasADi least-squares solve
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
     human_flip: bool = True  # try the 180-degree flipped body orientation too
+    joint_stage: bool = True  # refine human and object together after the object search
 
     def __post_init__(self):
         if self.variant not in VARIANTS:

@@ -46,6 +46,8 @@ class ObjectSearch:
         self.leaves = [p.name for p in template.leaves]
         self.evals = 0
         self.best = (math.inf, None)
+        self.front_prior = None  # (R_human, expected front in the human frame, weight)
+        self.floor_prior = None  # (floor point, up direction, expected root height, half height, weight)
 
     # z <-> parameters --------------------------------------------------------
     def bounds(self):
@@ -70,6 +72,18 @@ class ObjectSearch:
             P.set(f"{n}.q", q, clip=True)
         return P
 
+    def z_from_params(self, P):
+        """The search vector of a full parameter set (leaves take the root's scale)."""
+        z = [P[f"rot_{a}"].value for a in "xyz"] + [P[f"t{a}"].value for a in "xyz"]
+        z += [math.log(P[f"{self.t.root.name}.{a}"].value) for a in ("sx", "sy", "sz")]
+        z += [P[f"{n}.q"].value for n in self.leaves]
+        return np.array(z)
+
+    def image_loss(self, z):
+        """The image part of the loss (silhouette, coverage, parts), no priors."""
+        terms, _ = self.loss_terms(z)
+        return terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
+
     def initial_z(self, R, t):
         z = np.zeros(9 + len(self.leaves))
         z[:3] = axis_angle_from_matrix(R)
@@ -93,12 +107,22 @@ class ObjectSearch:
             known = self.obj & model & (self.part_labels > 0)
             out["parts"] = np.count_nonzero(known & (lab != self.part_labels)) / self.n_obj
         out["scale"] = float(np.sum(np.asarray(z[6:9]) ** 2))
+        if self.front_prior is not None:
+            Rh, e, _ = self.front_prior
+            f = Rh.T @ matrix_from_axis_angle(z[:3]) @ np.array([0.0, 0.0, 1.0])
+            out["front"] = float(np.linalg.norm(e) - f @ e)
+        if self.floor_prior is not None:
+            p0, up, h0, a_y, _ = self.floor_prior
+            h = float((np.asarray(z[3:6]) - p0) @ up)
+            out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
         return out, lab
 
     def loss(self, z):
         terms, _ = self.loss_terms(z)
         v = (terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
-             + self.w_scale * terms["scale"])
+             + self.w_scale * terms["scale"]
+             + (self.front_prior[2] * terms["front"] if self.front_prior is not None else 0.0)
+             + (self.floor_prior[4] * terms["floor"] if self.floor_prior is not None else 0.0))
         self.evals += 1
         if v < self.best[0]:
             self.best = (v, np.array(z, float))
@@ -115,6 +139,7 @@ class ObjectSearch:
         if len(idx) == 0:
             return z0, self.loss(z0)
         x0 = np.clip(z0[idx], lo[idx] + 1e-9, hi[idx] - 1e-9)
+        z0[idx] = x0
         best = [self.loss(z0), z0.copy()]
 
         def f(x, grad):
@@ -125,18 +150,19 @@ class ObjectSearch:
                 best[0], best[1] = v, z
             return v
 
-        opt = nlopt.opt(nlopt.LN_BOBYQA, len(idx))
-        opt.set_lower_bounds(lo[idx])
-        opt.set_upper_bounds(hi[idx])
-        opt.set_min_objective(f)
-        opt.set_maxeval(int(max_evals))
-        opt.set_xtol_rel(1e-4)
-        if step is not None:
-            opt.set_initial_step(np.asarray(step, float)[idx])
         try:
+            opt = nlopt.opt(nlopt.LN_BOBYQA, len(idx))
+            opt.set_lower_bounds(lo[idx])
+            opt.set_upper_bounds(hi[idx])
+            opt.set_min_objective(f)
+            opt.set_maxeval(int(max_evals))
+            opt.set_xtol_rel(1e-4)
+            if step is not None:
+                room = np.maximum(np.minimum(x0 - lo[idx], hi[idx] - x0), 1e-6)
+                opt.set_initial_step(np.minimum(np.asarray(step, float)[idx], 0.9 * np.maximum(room, 0.5 * (hi[idx] - lo[idx]) * 0.1)))
             opt.optimize(x0)
         except (nlopt.RoundoffLimited, RuntimeError, ValueError):
-            pass  # keep the best point seen
+            pass  # NLopt stopped early: keep the best point seen
         return best[1], best[0]
 
 

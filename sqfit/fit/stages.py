@@ -148,19 +148,24 @@ def fit_human(h, obs, opts):
                     seconds=time.perf_counter() - t0)
         return P, info, {}
 
-    # stage A: orientation and depth, limbs held, from four body yaws
+    # stage A: orientation and depth, limbs held, from four body yaws (one
+    # problem, four starting points)
     starts = []
     wide = 4.0 * sigma
     yaws = (0.0, math.pi, 0.5 * math.pi, -0.5 * math.pi) if opts.human_flip else (0.0,)
+    rigid_kp = [i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose"]
+    QA = _subset_problem(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
+    xa = _symbolic(QA)
+    probA = LeastSquares(xa, {"keypoints": (w.keypoints, kp_block(h.pose(QA, xa), QA.values(xa), rigid_kp, wide))})
+    loA, hiA = QA.bounds()
     for yaw in yaws:
-        Q = P.copy()
+        Q = QA.copy()
         R = matrix_from_axis_angle([math.pi, 0, 0]) @ yaw_matrix(yaw)
         for ax, v in zip("xyz", axis_angle_from_matrix(R)):
             Q.set(f"rot_{ax}", float(v))
-        Q = _subset_problem(Q, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
-        rigid_kp = [i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose"]
-        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v, rigid_kp, wide))}, 40)
-        starts.append((inf["cost"], yaw, Q))
+        xv, inf = probA.solve(Q.vector(), loA, hiA, 30)
+        info["evaluations"] += inf["evaluations"]
+        starts.append((inf["cost"], yaw, Q.updated(xv)))
     starts.sort(key=lambda a: a[0])
     # stage B: all joints, strong prior, a wide robust scale; the two best
     # orientations compete and the better fit is kept
@@ -190,6 +195,24 @@ def fit_human(h, obs, opts):
 
 # --------------------------------------------------------------------------
 # object
+def floor_from_human(ph):
+    """A point on the floor and the up direction (camera frame) from a fitted
+    human: the floor is level with the lowest point of the feet."""
+    h = _human_template()
+    m = h.pose(ph)
+    R = matrix_from_axis_angle([ph[f"rot_{a}"].value for a in "xyz"])
+    up = R @ np.array([0.0, 1.0, 0.0])
+    pts = np.vstack([m.primitives[n].surface(terms.SAMPLE_ETA, terms.SAMPLE_OMEGA) for n in ("left_foot", "right_foot")])
+    return pts[np.argmin(pts @ up)], up
+
+
+@lru_cache(maxsize=1)
+def _human_template():
+    from ..templates.template import load_template
+
+    return load_template("human")
+
+
 def part_label_map(template, part_masks):
     """Label image (template part index + 1) from ``{part: mask}``."""
     lab = None
@@ -203,13 +226,25 @@ def part_label_map(template, part_masks):
     return lab
 
 
-def fit_object(t, obs, opts, rng):
-    """Search and refine the object; returns ``(params, info, search)``."""
+def fit_object(t, obs, opts, rng, human_params=None):
+    """Search and refine the object; returns ``(params, info, search)``.
+
+    With the human fitted and HOI in use, the expected direction of the
+    object's front seen from the person (training statistics) weighs against
+    the front/back flip."""
     t0 = time.perf_counter()
     given = obs.parts if (obs.parts and opts.use_parts) else None
     labels = part_label_map(t, given) if given else None
     search = ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), labels, opts.weights,
                           rigid=opts.rigid, scale_prior=opts.weights.scale_prior)
+    stats = hoi_statistics().get(t.name)
+    if human_params is not None and opts.use_hoi and stats and opts.weights.hoi > 0:
+        Rh = matrix_from_axis_angle([human_params[f"rot_{a}"].value for a in "xyz"])
+        search.front_prior = (Rh, np.asarray(stats["front_in_human"]), 0.1 * opts.weights.hoi)
+    sup = t.data.get("support_height")
+    if human_params is not None and sup is not None and opts.weights.floor > 0:
+        search.floor_prior = (*floor_from_human(human_params), float(sup),
+                              float(np.abs(t.root.matrix @ t.root.size)[1]), opts.weights.floor)
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
     for R in rotation_hypotheses(opts.yaw_hypotheses, opts.elevation_hypotheses):
@@ -248,7 +283,7 @@ def fit_object(t, obs, opts, rng):
 
 # --------------------------------------------------------------------------
 # joint
-def _contour_points(mask, hum, n=48, margin=3):
+def _contour_points(mask, hum, n=32, margin=3):
     m = mask.astype(np.uint8)
     cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cs:
@@ -319,7 +354,15 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             pl = dt_lookup(observe.outside_distance(region) * px, True)
             pres += terms.silhouette_residuals([samples_o[i]], K, pl)
         blocks["parts"] = (w.parts * 0.05, pres)
-    blocks["scale_prior"] = (w.scale_prior * 100.0, terms.scale_prior_residuals(
+    sup = t.data.get("support_height")
+    if ph is not None and sup is not None and w.floor > 0:
+        # floor-standing objects: the root's height above the person's floor
+        p0, up = floor_from_human(ph)
+        a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
+        c = ca.vertcat(vo["tx"], vo["ty"], vo["tz"])
+        h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
+        blocks["floor"] = (w.floor, [ca.dot(c - p0, up) - h_exp])
+    blocks["scale_prior"] = (w.scale_prior * 10.0, terms.scale_prior_residuals(
         [ca.log(vo[f"{t.root.name}.{a}"]) for a in ("sx", "sy", "sz")]))
     if Qh is not None:
         mh = h.pose(Qh, x[no:])
@@ -335,9 +378,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
             blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
         if w.interpenetration > 0:
-            samples_h = terms.primitive_samples(mh.raw)
+            samples_h = terms.primitive_samples(mh.raw, coarse=True)
             blocks["interpenetration"] = (w.interpenetration,
-                                          terms.interpenetration_residuals(samples_o, mh.raw)
+                                          terms.interpenetration_residuals(terms.primitive_samples(raw_o, coarse=True), mh.raw)
                                           + terms.interpenetration_residuals(samples_h, raw_o))
     if opts.use_object_keypoints and obs.object_keypoints is not None:
         centres = terms.object_part_centres(t, vo)

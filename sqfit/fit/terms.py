@@ -21,6 +21,9 @@ from ..templates.human import COCO17
 #: Surface angles sampled on every primitive for silhouette and contact terms.
 SAMPLE_ETA = np.repeat(np.linspace(-1.2, 1.2, 5), 8)
 SAMPLE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 8, endpoint=False), 5)
+#: A coarser set for the pairwise interpenetration term.
+COARSE_ETA = np.repeat(np.linspace(-0.9, 0.9, 3), 6)
+COARSE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 6, endpoint=False), 3)
 
 
 def _flat(values):
@@ -46,10 +49,11 @@ def human_keypoints_3d(template, values):
     return pts
 
 
-def primitive_samples(raw):
+def primitive_samples(raw, coarse=False):
     """Surface samples of posed primitives ``{name: (size, eps, t, R)}`` as a
     list of (x, y, z) arrays/expressions, one per primitive."""
-    return [sq.surface(SAMPLE_ETA, SAMPLE_OMEGA, *raw[name]) for name in raw]
+    eta, om = (COARSE_ETA, COARSE_OMEGA) if coarse else (SAMPLE_ETA, SAMPLE_OMEGA)
+    return [sq.surface(eta, om, *raw[name]) for name in raw]
 
 
 # --------------------------------------------------------------------------
