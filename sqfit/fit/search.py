@@ -23,7 +23,8 @@ from ..geometry.camera import look_at
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..layout import yaw as yaw_matrix
 from ..render.fast import render_labels
-from ..render.scene import scene_arrays
+from ..render.scene import SceneArrays
+from ..templates.articulated import pose_object
 
 
 class ObjectSearch:
@@ -44,6 +45,8 @@ class ObjectSearch:
         self.rigid = rigid
         self.P0 = base_params if base_params is not None else template.parameters()
         self.leaves = [p.name for p in template.leaves]
+        self._base_values = self.P0.values()
+        self._part_index = np.arange(len(template.parts))
         self.evals = 0
         self.best = (math.inf, None)
         self.front_prior = None  # (R_human, expected front in the human frame, weight)
@@ -58,6 +61,21 @@ class ObjectSearch:
             lo.append(lim[0])
             hi.append(lim[1])
         return np.array(lo), np.array(hi)
+
+    def values(self, z):
+        """Named values of ``z`` for forward kinematics (the fast path of the
+        search; :meth:`params` builds the checked parameter set)."""
+        v = dict(self._base_values)
+        for k, ax in enumerate("xyz"):
+            v[f"rot_{ax}"] = float(z[k])
+            v[f"t{ax}"] = float(z[3 + k])
+        for p in self.t.parts:
+            for k, ax in enumerate(("sx", "sy", "sz")):
+                v[f"{p.name}.{ax}"] = math.exp(float(z[6 + k]))
+        for k, n in enumerate(self.leaves):
+            lo, hi = self.t.part(n).joint.limits
+            v[f"{n}.q"] = self.t.part(n).joint.common if self.rigid else float(np.clip(z[9 + k], lo, hi))
+        return v
 
     def params(self, z):
         P = self.P0.copy()
@@ -93,9 +111,12 @@ class ObjectSearch:
 
     # loss ----------------------------------------------------------------------
     def render(self, z):
-        posed = self.t.pose(self.params(z))
-        scene = scene_arrays({"object": posed})
-        return render_labels(scene, self.cam, labels=scene.part + 1)
+        raw = pose_object(self.t, self.values(z))
+        prims = [raw[p.name] for p in self.t.parts]
+        scene = SceneArrays(np.array([p[0] for p in prims]), np.array([p[1] for p in prims]),
+                            np.array([p[2] for p in prims]), np.array([p[3] for p in prims]),
+                            np.full(len(prims), 2), self._part_index, self.t.part_names)
+        return render_labels(scene, self.cam, labels=self._part_index + 1)
 
     def loss_terms(self, z):
         lab = self.render(z)

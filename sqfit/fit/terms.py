@@ -22,8 +22,8 @@ from ..templates.human import COCO17
 SAMPLE_ETA = np.repeat(np.linspace(-1.2, 1.2, 5), 8)
 SAMPLE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 8, endpoint=False), 5)
 #: A coarser set for the pairwise interpenetration term.
-COARSE_ETA = np.repeat(np.linspace(-0.9, 0.9, 3), 6)
-COARSE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 6, endpoint=False), 3)
+COARSE_ETA = np.repeat(np.linspace(-0.7, 0.7, 2), 5)
+COARSE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 5, endpoint=False), 2)
 
 
 def _flat(values):
@@ -124,18 +124,23 @@ def hoi_residuals(kp3d, centres, R_obj, expected, gate):
 
 def interpenetration_residuals(samples, raw_other):
     """Depth (metres) of sample points inside the primitives of the other
-    model: ``max(0, |x| (1 - F^(e1/2)))``, the radial depth scaled by the
-    point's relative radius, measured from the primitive's
-    centre, the superquadric's own implicit function (no voxels, no SDF)."""
+    model: ``max(0, |x| (F^(-e1/2) - 1))``, the distance from the point out to
+    the surface along the ray from the primitive's centre (bounded by the
+    primitive's size), from the superquadric's own implicit function (no
+    voxels, no SDF)."""
     res = []
     for xyz in samples:
         for size, eps, t, R in raw_other.values():
-            local = sq.world_to_local(list(xyz), t, R)
+            pts = list(xyz) if is_symbolic(*xyz) else np.stack([np.asarray(c, float) for c in xyz], axis=-1)
+            local = sq.world_to_local(pts, t, R)
             ops = ops_for(*local, size, t)
             F = sq.inside_outside_local(local, size, eps)
             r = ops.sqrt(local[0] ** 2 + local[1] ** 2 + local[2] ** 2 + TINY)
             e1 = ops.param(eps, 0)
-            res += _flat([ops.maximum(0.0, r * (1.0 - F ** (e1 / 2.0)))])
+            # radial depth below the surface, bounded by the primitive's size
+            cap = ops.param(size, 0) + ops.param(size, 1) + ops.param(size, 2)
+            depth = ops.maximum(0.0, r * (F ** (-e1 / 2.0) - 1.0))
+            res += _flat([ops.minimum(depth, cap)])
     return res
 
 
