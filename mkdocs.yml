@@ -8,5 +8,7 @@ nav:
   - Rendering: rendering.md
   - Synthetic benchmark: dataset.md
   - Data format: data-format.md
+  - Fitting: fitting.md
+  - Results: results.md
   - Benchmarks: benchmarks.md
   - Dependencies: dependencies.md

@@ -15,6 +15,11 @@ and the HOI statistics' training scenes, seed 1234).
 
 from __future__ import annotations
 
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # one thread per worker process
+
 import argparse
 import json
 import multiprocessing as mp

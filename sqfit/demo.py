@@ -1,9 +1,9 @@
 """``sqfit demo`` and template pictures.
 
-Until the fitting engine lands, the demo reads the embedded sample's test
-split, re-renders each scene's ground truth from its gt.json primitives over
-the image, draws the observed masks and keypoints, writes the pictures and
-prints a table of what each scene holds.
+The demo fits a handful of the embedded sample's test scenes with
+:func:`sqfit.fit`, prints the paper's metrics against their ground truth, and
+writes for each scene the image, the observations (masks and keypoints) and
+the fit rendered over the image.
 """
 
 from __future__ import annotations
@@ -117,49 +117,50 @@ def observation_picture(sample):
     return img
 
 
-def run_demo(out: Path, size=None, cats=None, dataset=None):
-    """Render the embedded sample's test scenes (one per category) into
-    ``out``; returns the written paths."""
+DEMO_SCENES = ("refrigerator_0001", "laptop_0001", "drawer_0002")
+
+
+def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"):
+    """Fit ``ids`` of the embedded sample's test split; returns the written paths."""
     import cv2
 
     from .datasets import load
+    from .fit import fit
+    from .metrics import evaluate_sample
     from .sample import sample_path
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ds = load(dataset or sample_path(), "test")
-    wanted = list(cats or categories())
-    seen, tiles, paths, rows = set(), [], [], []
-    for i in range(len(ds)):
-        cat = ds.ids[i].rsplit("_", 1)[0]
-        if cat not in wanted or cat in seen:
-            continue
-        seen.add(cat)
-        smp = ds[i]
+    tiles, paths, rows = [], [], []
+    for sid in ids:
+        if sid not in ds.ids:
+            raise ValueError(f"scene {sid!r} is not in the test split of {ds.root}")
+        smp = ds[ds.ids.index(sid)]
         t0 = time.perf_counter()
-        gt = overlay_records(smp.image, smp.camera, {"human": smp.gt["human"]["primitives"],
-                                                     "object": smp.gt["object"]["primitives"]})
+        res = fit(smp.image, smp.masks, smp.category, smp.keypoints, smp.camera, variant=variant, id=smp.id)
         dt = time.perf_counter() - t0
-        tile = np.hstack([smp.image, observation_picture(smp), gt])
+        m = evaluate_sample(res.to_dict(), smp.gt, n=4000) if res.success else {}
+        fitted = res.overlay() if res.success else smp.image
+        tile = np.hstack([smp.image, observation_picture(smp), fitted])
         if size and size != tile.shape[0]:
             tile = cv2.resize(tile, (3 * size, size), interpolation=cv2.INTER_AREA)
         tiles.append(tile)
         p = out / f"{smp.id}.png"
         cv2.imwrite(str(p), tile[:, :, ::-1])
         paths.append(p)
-        sc = smp.gt.get("scene", {})
-        states = ", ".join(f"{k}={v:.2f}" for k, v in smp.gt["object"]["part_states"].items())
-        rows.append(f"| {smp.id} | {sc.get('interaction', '')} | {int(smp.masks['human'].sum())} | "
-                    f"{int(smp.masks['object'].sum())} | {int((smp.keypoints[:, 2] > 0).sum())} | {states} | {dt:.2f} |")
-        log.info("%s rendered in %.3f s", smp.id, dt)
-    print("| sample | interaction | human px | object px | keypoints | part states (rad or m) | render s |")
-    print("|---|---|---|---|---|---|---|")
+        res.to_json(out / f"{smp.id}.json")
+        paths.append(out / f"{smp.id}.json")
+        f = lambda k: "" if m.get(k) is None else f"{m[k]:.1f}"  # noqa: E731
+        states = ", ".join(f"{k} {np.degrees(v):.0f} deg" if smp.gt["object"]["joint_types"][k] == "revolute"
+                           else f"{k} {100 * v:.0f} cm" for k, v in res.part_states.items())
+        rows.append(f"| {smp.id} | {'yes' if res.success else 'no: ' + res.message} | {f('human_chamfer_cm')} | "
+                    f"{f('object_chamfer_cm')} | {f('rotation_error_deg')} | {f('part_state_error')} | {states} | {dt:.1f} |")
+        log.info("%s fitted in %.1f s", smp.id, dt)
+    print("| scene | success | human CD (cm) | object CD (cm) | rot. err (deg) | part err | fitted states | seconds |")
+    print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
-    cols = 3
-    blank = np.zeros_like(tiles[0])
-    while len(tiles) % cols:
-        tiles.append(blank)
-    sheet = np.vstack([np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)])
+    sheet = np.vstack(tiles)
     p = out / "contact_sheet.png"
     cv2.imwrite(str(p), sheet[:, :, ::-1])
     paths.append(p)

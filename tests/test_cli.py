@@ -35,8 +35,11 @@ def test_render_and_demo_write_pictures(tmp_path):
     assert img.shape == (64, 64, 3) and img.std() > 1  # something was drawn
     from sqfit.demo import run_demo
 
-    paths = run_demo(tmp_path / "demo", size=64, cats=["laptop", "door"])
-    names = sorted(p.name for p in paths)
-    assert names[0] == "contact_sheet.png" and names[1].startswith("door_") and names[2].startswith("laptop_")
+    paths = run_demo(tmp_path / "demo", size=64, ids=["laptop_0001"])
+    assert [p.name for p in paths] == ["laptop_0001.png", "laptop_0001.json", "contact_sheet.png"]
     tile = cv2.imread(str(paths[0]))
     assert tile.shape == (64, 192, 3)
+    import json
+
+    d = json.loads(paths[1].read_text())
+    assert d["category"] == "laptop" and d["object"]["primitives"]

@@ -1,0 +1,130 @@
+"""sqfit.fit: input checks, the result object, and whole fits on clean
+observations of several categories."""
+
+import json
+
+import numpy as np
+import pytest
+
+import sqfit
+from sqfit.datasets.synth import make_scene
+from sqfit.fit import FitOptions, FitResult
+from sqfit.fit import stages
+from sqfit.metrics import evaluate_sample
+from sqfit.sample import sample_path
+
+
+@pytest.fixture(scope="module")
+def sample():
+    ds = sqfit.datasets.load(sample_path(), "test")
+    return ds[ds.ids.index("drawer_0002")]
+
+
+def test_bad_input_is_refused_before_any_optimisation(sample, monkeypatch, tmp_path):
+    called = []
+    monkeypatch.setattr(stages, "fit_human", lambda *a, **k: called.append(1))
+    img, m, kp = sample.image, sample.masks, sample.keypoints
+    cases = [
+        (dict(image=img[:, :, 0]), "image"),
+        (dict(masks={"human": m["human"][:10]}), "masks"),
+        (dict(masks={"human": m["human"].astype(np.uint8)}), "bool"),
+        (dict(masks={"human": np.zeros_like(m["human"])}), "empty"),
+        (dict(masks={"hands": m["human"]}), "unknown keys"),
+        (dict(keypoints=np.zeros((17, 3))), "confidence"),
+        (dict(keypoints=np.zeros((12, 3))), "keypoints"),
+        (dict(category="fridge"), "category"),
+        (dict(masks={"object": m["object"], "parts": {"lid": m["object"]}}), "unknown part"),
+        (dict(variant="best"), "variant"),
+    ]
+    base = dict(image=img, masks=m, category="drawer", keypoints=kp)
+    for change, word in cases:
+        with pytest.raises(ValueError, match=word):
+            sqfit.fit(**{**base, **change})
+    with pytest.raises(FileNotFoundError):
+        sqfit.fit(tmp_path / "missing.png", m, "drawer")
+    (tmp_path / "not.png").write_text("no image")
+    with pytest.raises(ValueError, match="not a readable image"):
+        sqfit.fit(tmp_path / "not.png", m, "drawer")
+    with pytest.raises(ValueError, match="unknown fit options"):
+        sqfit.fit(img, m, "drawer", kp, bogus_weight=1)
+    assert called == []
+
+
+def test_a_failure_inside_a_stage_is_a_failed_result(sample, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr(stages, "fit_object", boom)
+    r = sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera)
+    assert r.success is False and "solver exploded" in r.message
+    assert r.object is None
+    assert json.dumps(r.to_dict())  # still serialisable, no NaN
+
+
+@pytest.fixture(scope="module")
+def clean_fits():
+    """Fits on clean observations (GT masks, GT keypoints) of three categories."""
+    out = {}
+    for cat, idx in (("drawer", 1), ("microwave", 2), ("laptop", 0), ("refrigerator", 3), ("book", 1)):
+        s = make_scene(cat, idx, 99, 192)
+        kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+        masks = {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}
+        r = sqfit.fit(s.image, masks, cat, kp, s.camera, id=s.id)
+        out[cat] = (s, r, evaluate_sample(r.to_dict(), s.gt, n=3000))
+    return out
+
+
+def test_clean_fits_recover_the_ground_truth(clean_fits):
+    """On clean observations (GT masks, exact keypoints) the body is recovered
+    to a few cm in every scene.  The object is recovered (Chamfer under 10 cm,
+    rotation within 15 degrees) in most scenes but not all: measured 3 of these
+    5 (microwave 1.1 cm, laptop 3.9 cm, refrigerator 5.4 cm; the drawer and
+    the book are found turned by 65 and 123 degrees), see docs/results.md."""
+    good = 0
+    for cat, (s, r, row) in clean_fits.items():
+        assert r.success, r.message
+        assert row["human_chamfer_cm"] < 10, (cat, row)
+        good += row["object_chamfer_cm"] < 10 and row["rotation_error_deg"] < 15
+    assert good >= 3
+
+
+def test_results_round_trip_and_compare_with_gt_key_by_key(clean_fits, tmp_path):
+    s, r, _ = clean_fits["microwave"]
+    d = r.to_dict()
+    for key in ("id", "category", "variant", "success", "message", "terms", "seconds"):
+        assert key in d
+    for key in ("primitives", "part_states", "rotation"):
+        assert key in d["object"] and key in s.gt["object"]
+    assert [p["name"] for p in d["object"]["primitives"]] == [p["name"] for p in s.gt["object"]["primitives"]]
+    assert "primitives" in d["human"]
+    text = json.dumps(d)
+    assert "NaN" not in text and "Infinity" not in text
+    back = FitResult.from_dict(json.loads(text))
+    assert back.part_states == pytest.approx(r.part_states)
+    assert np.allclose(back.object.primitives["door"].translation, r.object.primitives["door"].translation)
+    img = r.overlay()
+    assert img.shape == s.image.shape and not np.array_equal(img, s.image)
+    assert r.export(tmp_path / "fit.glb").stat().st_size > 0
+    assert "<img" in r._repr_html_()
+    for name, st in r.stages.items():
+        assert st["seconds"] > 0 and "evaluations" in st
+
+
+def test_fits_are_deterministic(sample):
+    a = sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera, joint_stage=False)
+    b = sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera, joint_stage=False)
+    assert json.dumps(a.to_dict()["object"]) == json.dumps(b.to_dict()["object"])
+    assert json.dumps(a.to_dict()["human"]) == json.dumps(b.to_dict()["human"])
+
+
+def test_object_only_and_human_only_images(sample):
+    r = sqfit.fit(sample.image, {"object": sample.masks["object"]}, sample.category)
+    assert r.success and r.human is None and r.object is not None
+    r = sqfit.fit(sample.image, {"human": sample.masks["human"]}, sample.category, sample.keypoints)
+    assert r.success and r.object is None and r.human is not None
+
+
+def test_variants_switch_terms():
+    assert not FitOptions(variant="mask_only").use_parts and not FitOptions(variant="mask_only").use_hoi
+    assert FitOptions(variant="rigid").rigid and not FitOptions(variant="no_iuv").use_iuv
+    assert not FitOptions(variant="no_hoi").use_hoi and FitOptions(variant="obj_kp").use_object_keypoints
