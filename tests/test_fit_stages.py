@@ -1,0 +1,68 @@
+"""The stages and the IUV proxy on their own."""
+
+import math
+
+import numpy as np
+import pytest
+
+import sqfit
+from sqfit.datasets.synth import make_scene
+from sqfit.fit import FitOptions, stages
+from sqfit.fit.api import check_inputs
+from sqfit.fit.search import ObjectSearch
+from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+from sqfit.observe import iuv_proxy_labels
+from sqfit.render import render
+
+
+def test_iuv_proxy_follows_the_seam_not_the_hypothesis():
+    H, W = 60, 80
+    edges = np.zeros((H, W))
+    edges[:, 40] = 1.0  # the seam between two parts is at x = 40
+    mask = np.zeros((H, W), bool)
+    mask[10:50, 10:70] = True
+    truth = np.where(np.arange(W)[None, :] < 40, 1, 2) * mask
+    expected = np.where(np.arange(W)[None, :] < 46, 1, 2) * mask  # hypothesis off by 6 px
+    lab = iuv_proxy_labels(edges, mask, expected, erode_px=8)
+    assert (lab[mask] == truth[mask]).mean() > 0.98
+    assert (expected[mask] == truth[mask]).mean() < 0.91
+
+
+def clean_object_scene(cat, idx):
+    s = make_scene(cat, idx, 77, 160)
+    t = sqfit.load_template(cat)
+    P = t.parameters()
+    for k, v in s.gt["object"]["parameters"].items():
+        P.set(k, v)
+    return s, t, P
+
+
+def test_object_search_recovers_a_joint_value_and_prefers_the_right_side():
+    s, t, P = clean_object_scene("microwave", 2)
+    search = ObjectSearch(t, s.camera, s.gt_masks["object"], None, scale_prior=0.0, base_params=P)
+    z_true = search.z_from_params(P)
+    # the root's per-axis scales are those of the GT; leaves follow the root in the search
+    z0 = z_true.copy()
+    z0[9] += 0.4 if z_true[9] < 1.0 else -0.4  # the door 23 degrees off
+    z0[3:6] += [0.02, -0.02, 0.05]
+    z, v = search.optimise(z0, list(range(3, 10)), 300)
+    assert abs(z[9] - z_true[9]) < math.radians(8)
+    # the flipped object (turned 180 degrees about its up axis) explains the mask worse
+    R = matrix_from_axis_angle(z_true[:3])
+    up = R @ np.array([0.0, 1.0, 0.0])
+    flip = z_true.copy()
+    flip[:3] = axis_angle_from_matrix(matrix_from_axis_angle(np.pi * up) @ R)
+    assert search.image_loss(z_true) < search.image_loss(flip)
+
+
+def test_human_stage_recovers_depth_from_exact_keypoints():
+    s = make_scene("drawer", 2, 77, 160)
+    kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+    obs = check_inputs(s.image, {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}, "drawer", kp,
+                       s.camera)
+    h = sqfit.load_template("human")
+    P, info, terms = stages.fit_human(h, obs, FitOptions())
+    t_gt = np.array([s.gt["human"]["parameters"][f"t{a}"] for a in "xyz"])
+    t_fit = np.array([P[f"t{a}"].value for a in "xyz"])
+    assert np.linalg.norm(t_fit - t_gt) < 0.1
+    assert set(terms) >= {"keypoints", "pose_prior"}
