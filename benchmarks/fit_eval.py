@@ -57,17 +57,24 @@ def run_one(args):
             pass
     ds = sqfit.datasets.load(dataset, "test")
     s = ds[ds.ids.index(idx)]
-    masks = dict(s.masks)
+    masks = {k: m for k, m in s.masks.items() if m.any()}  # an empty detection is no detection
     kw = {}
     if variant == "oracle_parts":
         masks["parts"] = s.part_masks("object")
     if variant == "obj_kp":
         kw["object_keypoints"] = object_keypoints(s, np.random.default_rng(abs(hash(idx)) % 2**32))
     t0 = time.perf_counter()
-    r = sqfit.fit(s.image, masks, s.category, s.keypoints, s.camera, variant=variant, id=s.id, **kw)
+    kp = s.keypoints if np.any(s.keypoints[:, 2] > 0) else None
+    try:
+        r = sqfit.fit(s.image, masks, s.category, kp, s.camera, variant=variant, id=s.id, **kw)
+    except ValueError as exc:  # nothing usable observed: recorded as a failure
+        r = sqfit.FitResult(category=s.category, variant=variant, id=s.id, success=False, message=str(exc))
     wall = time.perf_counter() - t0
     d = r.to_dict()
-    row = metrics.evaluate_sample(d, s.gt) if r.success else {"id": s.id, "category": s.category}
+    ok = r.success and r.object is not None
+    row = metrics.evaluate_sample(d, s.gt) if ok else {"id": s.id, "category": s.category}
+    if not ok and r.success:
+        r.success, r.message = False, "no object fitted"
     row = {k: (float(v) if isinstance(v, (np.floating, float)) else v) for k, v in row.items()}
     row.update(success=r.success, seconds=wall)
     d["metrics"] = row

@@ -40,12 +40,9 @@ def render_template_picture(name, size=256, azimuth=35.0, elevation=20.0):
     eye = dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
     R_wc, t_wc = look_at(eye, target)
     P = t.parameters()
-    if t.kind == "human":
-        pelvis = t.root.joint.center
-        centre = np.zeros(3) + pelvis - np.array([0, 0.0, 0])
-        R, tt = world_to_camera_pose(np.eye(3), centre - np.array([0, 0.05, 0]), R_wc, t_wc)
-    else:
-        R, tt = world_to_camera_pose(np.eye(3), np.zeros(3), R_wc, t_wc)
+    # the human's root is its pelvis joint, a little above the body's centre
+    root = t.root.joint.center - [0, 0.05, 0] if t.kind == "human" else np.zeros(3)
+    R, tt = world_to_camera_pose(np.eye(3), root, R_wc, t_wc)
     set_root_pose(P, R, tt)
     models = {"human": t.pose(P)} if t.kind == "human" else {"object": t.pose(P)}
     return render(models, cam).rgb

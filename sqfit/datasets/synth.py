@@ -213,9 +213,7 @@ def _hold_pose(obj, po, rng):
             R = R @ matrix_from_axis_angle([-rng.uniform(20, 50) * RAD, 0, 0])
         lift = obj.root.size[1] if obj.name != "book" else 0.05
         centre = mid + 0.05 * f + np.array([0, lift, 0])
-    from ..layout import set_root_pose as _srp
-
-    _srp(po, R, centre)
+    set_root_pose(po, R, centre)
     posed = obj.pose(po)
     if obj.name == "big_scissors":
         targets = {"right": np.asarray(posed.point(obj.root.name, [-0.3, 0, 0])).ravel(),
@@ -413,6 +411,7 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
     already holds a dataset and ``overwrite`` is False.
     """
     import multiprocessing as mp
+    import os
     import shutil
     import time
     from pathlib import Path
@@ -448,7 +447,7 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
         bar = tqdm(total=len(tasks), unit="scene", desc="sqfit synth")
     seconds = []
     if workers > 1:
-        ctx = mp.get_context("fork") if hasattr(os_module(), "fork") else mp.get_context("spawn")
+        ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context("spawn")
         with ctx.Pool(int(workers)) as pool:
             for _sid, dt in pool.imap_unordered(_task, tasks, chunksize=1):
                 seconds.append(dt)
@@ -485,8 +484,3 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
     write_json(out / "dataset.json", meta)
     return meta
 
-
-def os_module():
-    import os
-
-    return os
