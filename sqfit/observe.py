@@ -92,18 +92,24 @@ def _check(a, path):
     return a
 
 
-def read_mask_image(path, threshold=127):
-    """A boolean mask from an image file (PNG or JPEG), thresholded at
-    ``threshold`` on the grey level; JPEG masks need the threshold."""
+def read_image(path, what="image", grey=False):
+    """An image file as (H, W, 3) uint8 RGB (or (H, W) grey); raises
+    FileNotFoundError or ValueError naming ``what`` and the path."""
     import cv2
 
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"mask file not found: {path}")
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        raise FileNotFoundError(f"{what} file not found: {path}")
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
     if img is None:
-        raise ValueError(f"mask file {path} is not a readable image")
-    return img > threshold
+        raise ValueError(f"{what} {path} is not a readable image file")
+    return img if grey else img[:, :, ::-1].copy()
+
+
+def read_mask_image(path, threshold=127):
+    """A boolean mask from an image file (PNG or JPEG), thresholded at
+    ``threshold`` on the grey level; JPEG masks need the threshold."""
+    return read_image(path, "mask", grey=True) > threshold
 
 
 # --------------------------------------------------------------------------

@@ -36,15 +36,9 @@ class Observations:
 
 def _image(image):
     if isinstance(image, (str, Path)):
-        import cv2
+        from ..observe import read_image
 
-        p = Path(image)
-        if not p.exists():
-            raise FileNotFoundError(f"image file not found: {p}")
-        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-        if img is None:
-            raise ValueError(f"image {p} is not a readable image file")
-        return img[:, :, ::-1].copy()
+        return read_image(image)
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"image must be an (H, W, 3) uint8 array or a path, got shape {img.shape} {img.dtype}")
