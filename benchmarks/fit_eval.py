@@ -94,27 +94,31 @@ def tables(rows_by_variant):
         summ = metrics.summarise(ok)
         summ["failed"] = len(rows) - len(ok)
         summ["median_seconds"] = float(np.median([r["seconds"] for r in rows]))
-        summ["median_part_state_error"] = summ["median"]["part_state_error"]
         out[v] = summ
     return out
 
 
 def markdown(summaries, command):
+    """Variant comparison (means over categories and medians over samples) and
+    per-category tables."""
     from sqfit import metrics
 
-    lines = [f"Command: `{command}`", ""]
     cols = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
             "rotation_error_deg", "flip", "part_state_error", "translation_error_cm")
-    lines += ["| variant | n | failed | " + " | ".join(metrics._HEAD[c] for c in cols)
-              + " | median part err | median s / image |",
-              "|---|---|---|" + "---|" * (len(cols) + 2)]
     f = lambda x: "" if x is None else f"{x:.2f}"  # noqa: E731
+    lines = [f"Command: `{command}`", ""]
+    for stat in ("mean", "median"):
+        what = "mean over categories of per-category means" if stat == "mean" else "median over all samples"
+        lines += [f"**{stat}** ({what}; flip is a rate)", "",
+                  "| variant | n | failed | " + " | ".join(metrics._HEAD[c] for c in cols) + " | s / image (median) |",
+                  "|---|---|---|" + "---|" * (len(cols) + 1)]
+        for v, s in summaries.items():
+            m = s[stat]
+            lines.append(f"| {v} | {s['mean']['n']} | {s['failed']} | " + " | ".join(f(m[c]) for c in cols)
+                         + f" | {s['median_seconds']:.2f} |")
+        lines.append("")
     for v, s in summaries.items():
-        m = s["mean"]
-        lines.append(f"| {v} | {m['n']} | {s['failed']} | " + " | ".join(f(m[c]) for c in cols)
-                     + f" | {f(s['median_part_state_error'])} | {s['median_seconds']:.2f} |")
-    for v, s in summaries.items():
-        lines += ["", f"### {v}: per category", "", metrics.format_table(s, "md", cols)]
+        lines += [f"### {v}: per category (means)", "", metrics.format_table(s, "md", cols)]
     return "\n".join(lines) + "\n"
 
 

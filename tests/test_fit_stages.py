@@ -66,3 +66,12 @@ def test_human_stage_recovers_depth_from_exact_keypoints():
     t_fit = np.array([P[f"t{a}"].value for a in "xyz"])
     assert np.linalg.norm(t_fit - t_gt) < 0.1
     assert set(terms) >= {"keypoints", "pose_prior"}
+
+
+def test_depth_is_bounded_in_front_of_the_camera():
+    h = sqfit.load_template("human")
+    P = h.parameters()
+    P.set("tz", -5.0)
+    Q = stages._subset_problem(P, {"tz"})
+    assert Q["tz"].min == stages.DEPTH_RANGE[0] and Q["tz"].value == stages.DEPTH_RANGE[0]
+    assert Q["tz"].max == stages.DEPTH_RANGE[1]

@@ -47,8 +47,15 @@ def hoi_statistics():
     return json.loads(f.read_text()) if f.is_file() else {}
 
 
+#: Depth range (metres) the fits may place a model's root in: in front of the
+#: camera and no farther than any scene sqfit is meant for.
+DEPTH_RANGE = (0.3, 50.0)
+
+
 def _subset_problem(P, free_names):
     Q = P.copy()
+    Q.set("tz", float(np.clip(Q["tz"].value, *DEPTH_RANGE)))
+    Q.set("tz", min=DEPTH_RANGE[0], max=DEPTH_RANGE[1])
     for p in list(Q):
         Q.set(p.name, vary=p.name in free_names and p.max > p.min)
     return Q
@@ -111,6 +118,7 @@ def fit_human(h, obs, opts):
     for k, v in RELAXED.items():
         P.set(k, v)
     t_init = _torso_init(h, obs)
+    t_init[2] = np.clip(t_init[2], *DEPTH_RANGE)
     for ax, v in zip("xyz", t_init):
         P.set(f"t{ax}", float(v))
     joint_names = [p.name for p in P if p.vary and p.name.endswith((".rx", ".ry", ".rz"))]
