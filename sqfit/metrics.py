@@ -216,7 +216,8 @@ def summarise(rows):
     """Per-category means and the mean over categories.
 
     Returns ``{"categories": {cat: {metric: mean, "n": count}}, "mean": {...},
-    "median": {...}}``; ``flip`` becomes a rate in [0, 1].  Metrics that are
+    "median": {...}}``; ``flip`` becomes a rate in [0, 1] (in the median
+    summary too).  Metrics that are
     None for every sample of a category stay None.
     """
     cats = sorted({r["category"] for r in rows})
@@ -225,7 +226,8 @@ def summarise(rows):
         out = {"n": len(rs)}
         for m in METRICS:
             v = [float(r[m]) for r in rs if r.get(m) is not None]
-            out[m] = float(fn(v)) if v else None
+            # a flip is a yes/no: its summary is always the rate
+            out[m] = (float(np.mean(v)) if m == "flip" else float(fn(v))) if v else None
         return out
 
     per = {c: agg([r for r in rows if r["category"] == c], np.mean) for c in cats}

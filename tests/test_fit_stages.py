@@ -68,10 +68,21 @@ def test_human_stage_recovers_depth_from_exact_keypoints():
     assert set(terms) >= {"keypoints", "pose_prior"}
 
 
-def test_depth_is_bounded_in_front_of_the_camera():
+def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     h = sqfit.load_template("human")
     P = h.parameters()
     P.set("tz", -5.0)
-    Q = stages._subset_problem(P, {"tz"})
-    assert Q["tz"].min == stages.DEPTH_RANGE[0] and Q["tz"].value == stages.DEPTH_RANGE[0]
-    assert Q["tz"].max == stages.DEPTH_RANGE[1]
+    with pytest.raises(stages.Diverged, match="human depth diverged to -5.0 m"):
+        stages.check_depth(P, "human")
+    s = make_scene("drawer", 2, 77, 96)
+    real = stages.fit_human
+
+    def behind(*a, **k):
+        Q, info, terms = real(*a, **k)
+        Q.set("tz", -3.0)
+        stages.check_depth(Q, "human")
+        return Q, info, terms
+
+    monkeypatch.setattr(stages, "fit_human", behind)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    assert not r.success and "depth diverged" in r.message and r.human is None

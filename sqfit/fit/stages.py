@@ -47,15 +47,24 @@ def hoi_statistics():
     return json.loads(f.read_text()) if f.is_file() else {}
 
 
-#: Depth range (metres) the fits may place a model's root in: in front of the
-#: camera and no farther than any scene sqfit is meant for.
+#: Depth range (metres) of a plausible fit: in front of the camera and no
+#: farther than any scene sqfit is meant for.  A solve that ends outside it
+#: has diverged and the fit is reported as failed.
 DEPTH_RANGE = (0.3, 50.0)
+
+
+class Diverged(RuntimeError):
+    """A stage's solution left the plausible depth range."""
+
+
+def check_depth(P, what):
+    z = P["tz"].value
+    if not DEPTH_RANGE[0] <= z <= DEPTH_RANGE[1]:
+        raise Diverged(f"{what} depth diverged to {z:.1f} m (plausible: {DEPTH_RANGE[0]}-{DEPTH_RANGE[1]} m)")
 
 
 def _subset_problem(P, free_names):
     Q = P.copy()
-    Q.set("tz", float(np.clip(Q["tz"].value, *DEPTH_RANGE)))
-    Q.set("tz", min=DEPTH_RANGE[0], max=DEPTH_RANGE[1])
     for p in list(Q):
         Q.set(p.name, vary=p.name in free_names and p.max > p.min)
     return Q
@@ -118,7 +127,6 @@ def fit_human(h, obs, opts):
     for k, v in RELAXED.items():
         P.set(k, v)
     t_init = _torso_init(h, obs)
-    t_init[2] = np.clip(t_init[2], *DEPTH_RANGE)
     for ax, v in zip("xyz", t_init):
         P.set(f"t{ax}", float(v))
     joint_names = [p.name for p in P if p.vary and p.name.endswith((".rx", ".ry", ".rz"))]
@@ -197,6 +205,7 @@ def fit_human(h, obs, opts):
                            opts.ipopt_iterations)
     for p in list(Q):
         Q.set(p.name, vary=h.parameters()[p.name].vary)
+    check_depth(Q, "human")
     info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
     return Q, info, tv
 
@@ -284,6 +293,7 @@ def fit_object(t, obs, opts, rng, human_params=None):
             best_z, best_v = cand[0]
             refined = [(best_v, best_z)] + refined[1:]
     P = search.params(best_z)
+    check_depth(P, "object")
     info = {"evaluations": search.evals, "seconds": time.perf_counter() - t0, "success": True,
             "message": "", "hypotheses": len(hyps), "loss": float(best_v)}
     return P, info, search
@@ -411,6 +421,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             ph2.set(p.name, vary=h.parameters()[p.name].vary)
     for p in list(po2):
         po2.set(p.name, vary=t.parameters()[p.name].vary)
+    check_depth(po2, "object (joint stage)")
+    if ph2 is not None:
+        check_depth(ph2, "human (joint stage)")
     info = {"evaluations": inf["evaluations"], "seconds": time.perf_counter() - t0, "success": inf["success"],
             "message": inf["message"], "cost_before": float(sum(before.values())), "cost_after": inf["cost"]}
     return ph2, po2, info, prob.terms(xv)
