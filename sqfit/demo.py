@@ -19,7 +19,7 @@ from . import constants
 from .geometry.camera import Camera, look_at
 from .layout import set_root_pose, world_to_camera_pose, yaw
 from .render import render
-from .templates.template import categories, load_template
+from .templates.template import load_template
 
 log = logging.getLogger(__name__)
 

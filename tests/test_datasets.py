@@ -10,7 +10,6 @@ import pytest
 import sqfit
 from sqfit.datasets import DatasetError, load, load_behave_frame
 from sqfit.datasets.corrupt import NoiseModel, corrupt_mask, detect_keypoints
-from sqfit.datasets.format import write_sample
 from sqfit.datasets.synth import make_scene, split_ids, synthesize
 from sqfit.metrics import mask_iou, primitives
 from sqfit.observe import BODY25_TO_COCO17, read_keypoints

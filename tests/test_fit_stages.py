@@ -12,7 +12,6 @@ from sqfit.fit.api import check_inputs
 from sqfit.fit.search import ObjectSearch
 from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from sqfit.observe import iuv_proxy_labels
-from sqfit.render import render
 
 
 def test_iuv_proxy_follows_the_seam_not_the_hypothesis():

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from sqfit import Camera, Superquadric, categories, load_template
-from sqfit.geometry.rotations import random_rotation, axis_angle_from_matrix
 from sqfit.render import render, render_labels, render_masks, scene_arrays
 
 

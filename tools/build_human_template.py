@@ -157,7 +157,6 @@ def build(data_dir: Path) -> dict:
                     joints[m] = (joints[m] - pivot) @ R.T + pivot
             tip = (tip - pivot) @ R.T + pivot
 
-    mesh = trimesh.Trimesh(V, F, process=False)
     rng = np.random.default_rng(0)
     prims = {}
     M = np.diag([-1.0, 1.0, 1.0])

@@ -60,8 +60,6 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_synth(args, parser) -> int:
-    import os
-
     from ..datasets.synth import synthesize
 
     if args.per_category < 1:

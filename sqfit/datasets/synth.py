@@ -153,7 +153,6 @@ def _reach_pose(obj_posed, obj, rng, crouch=None):
 
 
 def _sit_pose(obj_posed, obj, rng):
-    h = _human()
     bed = obj_posed.primitives[obj.leaves[0].name]
     pts = bed.surface(*_GRID)
     top, zmax = pts[:, 1].max(), pts[:, 2].max()

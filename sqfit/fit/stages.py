@@ -349,7 +349,6 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     Qh = _subset_problem(ph, human_free) if ph is not None else None
     no, nh = len(Qo.vector()), (len(Qh.vector()) if Qh is not None else 0)
     x = ca.SX.sym("x", no + nh)
-    mo = t.pose(Qo, x[:no])
     vo = Qo.values(x[:no])
     # leaves keep the root's size in the search; let them follow it here too
     for p in t.leaves:

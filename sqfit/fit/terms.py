@@ -30,8 +30,6 @@ def _flat(values):
     out = []
     for v in values:
         if is_symbolic(v):
-            import casadi
-
             out += [v[i] for i in range(v.numel())]
         else:
             out += list(np.ravel(v))
