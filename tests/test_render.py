@@ -27,8 +27,9 @@ def iou(a, b):
 
 
 def test_fast_silhouettes_agree_with_exact_render():
-    """Measured on these 12 scenes: silhouette IoU median 0.987, min 0.955
-    (the smallest silhouettes, where a pixel of boundary weighs most)."""
+    """Measured on these 12 scenes (benchmarks/fast_vs_exact.py): silhouette
+    IoU median 0.987, min 0.974; the worst are the smallest silhouettes, where
+    a pixel of boundary weighs most."""
     union, per_instance = [], []
     for seed in range(12):
         rng = np.random.default_rng(seed)

@@ -156,8 +156,6 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     ph = po = search = None
     try:
         if "human" in obs.masks or obs.keypoints is not None:
-            if "human" not in obs.masks:
-                obs.masks["human"] = np.zeros(obs.image.shape[:2], bool)
             ph, info, tv = stages.fit_human(h, obs, opts)
             result.stages["human"] = info
             result.terms.update({f"human/{k}": v for k, v in tv.items()})
@@ -165,8 +163,6 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
             po, info, search = stages.fit_object(t, obs, opts, rng, ph)
             result.stages["object"] = info
             result.terms["object/search_loss"] = info["loss"]
-            if obs.masks.get("human") is not None and not obs.masks["human"].any():
-                obs.masks.pop("human")
             if opts.joint_stage:
                 ph2, po2, info, tv = stages.fit_joint(h, ph, t, po, obs, opts, search)
                 # the joint stage may trade image evidence for contact and

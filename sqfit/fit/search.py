@@ -36,7 +36,9 @@ class ObjectSearch:
         self.cam = camera
         self.obj = np.asarray(obs_object, bool)
         self.hum = np.zeros_like(self.obj) if obs_human is None else np.asarray(obs_human, bool)
-        self.free = ~self.hum  # where a model pixel outside the object mask is an error
+        # where a model pixel is an error: outside the object mask and not
+        # possibly hidden by the human (computed once, used every evaluation)
+        self.forbidden = ~self.obj & ~self.hum
         self.n_obj = max(int(self.obj.sum()), 1)
         self.part_labels = part_labels
         self.w_parts = 1.0 if weights is None else weights.parts
@@ -121,7 +123,7 @@ class ObjectSearch:
     def loss_terms(self, z):
         lab = self.render(z)
         model = lab > 0
-        fp = np.count_nonzero(model & ~self.obj & self.free)
+        fp = np.count_nonzero(model & self.forbidden)
         fn = np.count_nonzero(self.obj & ~model)
         out = {"silhouette": fp / self.n_obj, "coverage": fn / self.n_obj}
         if self.part_labels is not None:
