@@ -118,7 +118,8 @@ DEMO_SCENES = ("refrigerator_0001", "laptop_0001", "drawer_0002")
 
 
 def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"):
-    """Fit ``ids`` of the embedded sample's test split; returns the written paths."""
+    """Fit ``ids`` of the embedded sample's test split.  Returns the written
+    paths and a markdown table of each scene's metrics."""
     import cv2
 
     from .datasets import load
@@ -154,11 +155,10 @@ def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"
         rows.append(f"| {smp.id} | {'yes' if res.success else 'no: ' + res.message} | {f('human_chamfer_cm')} | "
                     f"{f('object_chamfer_cm')} | {f('rotation_error_deg')} | {f('part_state_error')} | {states} | {dt:.1f} |")
         log.info("%s fitted in %.1f s", smp.id, dt)
-    print("| scene | success | human CD (cm) | object CD (cm) | rot. err (deg) | part err | fitted states | seconds |")
-    print("|---|---|---|---|---|---|---|---|")
-    print("\n".join(rows))
+    table = "\n".join(["| scene | success | human CD (cm) | object CD (cm) | rot. err (deg) | part err "
+                       "| fitted states | seconds |", "|---|---|---|---|---|---|---|---|", *rows]) + "\n"
     sheet = np.vstack(tiles)
     p = out / "contact_sheet.png"
     cv2.imwrite(str(p), sheet[:, :, ::-1])
     paths.append(p)
-    return paths
+    return paths, table

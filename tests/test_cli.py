@@ -35,7 +35,8 @@ def test_render_and_demo_write_pictures(tmp_path):
     assert img.shape == (64, 64, 3) and img.std() > 1  # something was drawn
     from sqfit.demo import run_demo
 
-    paths = run_demo(tmp_path / "demo", size=64, ids=["laptop_0001"])
+    paths, table = run_demo(tmp_path / "demo", size=64, ids=["laptop_0001"])
+    assert "| laptop_0001 | yes |" in table
     assert [p.name for p in paths] == ["laptop_0001.png", "laptop_0001.json", "contact_sheet.png"]
     tile = cv2.imread(str(paths[0]))
     assert tile.shape == (64, 192, 3)

@@ -14,8 +14,9 @@ log = logging.getLogger("sqfit")
 def _cmd_demo(args) -> int:
     from ..demo import run_demo
 
-    out = run_demo(Path(args.out), size=args.size)
-    for p in out:
+    paths, table = run_demo(Path(args.out), size=args.size)
+    print(table)
+    for p in paths:
         print(p)
     return 0
 
@@ -90,14 +91,173 @@ def _cmd_synth(args, parser) -> int:
     return 0
 
 
+def _fit_options(args, parser) -> dict:
+    """``--option NAME=VALUE`` pairs as keyword options of sqfit.fit (VALUE
+    read as JSON when it parses, else as a string); unknown names are a usage
+    error."""
+    import json
+
+    from ..fit.options import FitOptions
+
+    opts = {}
+    for item in args.option or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            parser.error(f"--option must be NAME=VALUE, got {item!r}")
+        try:
+            opts[name] = json.loads(value)
+        except ValueError:
+            opts[name] = value
+    try:
+        FitOptions().with_overrides(**opts)
+    except (ValueError, TypeError) as exc:
+        parser.error(f"--option: {exc}")
+    return opts
+
+
+def _cmd_batch(args, parser) -> int:
+    import signal
+
+    from ..batch import check_results_folder, existing_results, run_batch
+    from ..datasets.format import Dataset, DatasetError
+    from ..fit.options import VARIANTS
+
+    if args.variant not in VARIANTS:
+        parser.error(f"--variant must be one of {', '.join(VARIANTS)}, got {args.variant!r}")
+    if args.workers is not None and args.workers < 1:
+        parser.error("--workers must be >= 1")
+    if args.limit is not None and args.limit < 1:
+        parser.error("--limit must be >= 1")
+    try:
+        Dataset(args.dataset, args.split)
+    except (FileNotFoundError, DatasetError) as exc:
+        parser.error(f"DATASET: {exc}")
+    try:
+        out = check_results_folder(args.out)
+    except OSError as exc:
+        parser.error(f"--out {args.out} is not writable: {exc}")
+    if existing_results(out) and not args.resume:
+        parser.error(f"--out {out} already holds results; add --resume to complete them, or choose another folder")
+
+    options = _fit_options(args, parser)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt  # finished results are written, then the batch stops
+
+    signal.signal(signal.SIGTERM, on_term)
+    summary = run_batch(args.dataset, out, split=args.split, variant=args.variant, workers=args.workers,
+                        limit=args.limit, resume=args.resume, dask=args.dask, glb=args.glb,
+                        progress=not args.quiet, options=options)
+    print(summary)
+    for sid, msg in summary.failures[:20]:
+        print(f"  failed {sid}: {msg}", file=sys.stderr)
+    if len(summary.failures) > 20:
+        print(f"  ... and {len(summary.failures) - 20} more (see the *.error.json files)", file=sys.stderr)
+    if summary.interrupted:
+        return 130
+    return 1 if summary.failed else 0
+
+
+def _cmd_eval(args, parser) -> int:
+    import json
+
+    from ..batch import BATCH_FILE
+    from ..datasets.format import Dataset, DatasetError
+    from ..report import evaluate, format_report, make_plots
+
+    for r in args.results:
+        if not Path(r).is_dir():
+            parser.error(f"RESULTS folder {r} does not exist")
+    dataset = args.dataset
+    if dataset is None:  # the dataset the (first) batch fitted
+        meta = Path(args.results[0], BATCH_FILE)
+        if not meta.exists():
+            parser.error("--dataset is needed: RESULTS holds no batch.json naming its dataset")
+        dataset = json.loads(meta.read_text())["dataset"]
+    try:
+        Dataset(dataset, args.split)
+    except (FileNotFoundError, DatasetError) as exc:
+        parser.error(f"--dataset: {exc}")
+    rows = evaluate(args.results, dataset, args.split)
+    if not rows:
+        parser.error("no results found in " + ", ".join(args.results))
+    text = format_report(rows, args.format)
+    if args.output:
+        Path(args.output).write_text(text)
+        log.info("report written to %s", args.output)
+    else:
+        sys.stdout.write(text)
+    if args.plots:
+        for p in make_plots(rows, dataset, args.plots, args.split):
+            log.info("wrote %s", p)
+    return 0
+
+
+def _cmd_fit(args, parser) -> int:
+    import json
+
+    import cv2
+
+    from ..fit import fit
+    from ..fit.options import VARIANTS
+    from ..geometry.camera import Camera
+    from ..observe import read_image, read_mask_image
+
+    if args.variant not in VARIANTS:
+        parser.error(f"--variant must be one of {', '.join(VARIANTS)}, got {args.variant!r}")
+    if args.human_mask is None and args.object_mask is None:
+        parser.error("give --human-mask, --object-mask or both")
+    options = _fit_options(args, parser)
+    image = read_image(args.image, "IMAGE")
+    masks = {}
+    if args.human_mask:
+        masks["human"] = read_mask_image(args.human_mask)
+    if args.object_mask:
+        masks["object"] = read_mask_image(args.object_mask)
+    camera = None
+    if args.camera:
+        cp = Path(args.camera)
+        if not cp.exists():
+            raise FileNotFoundError(f"--camera file not found: {cp}")
+        try:
+            camera = Camera.from_dict(json.loads(cp.read_text()))
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ValueError(f"--camera {cp} is not a camera JSON (K, width, height): {exc}") from None
+    res = fit(image, masks, args.category, args.keypoints, camera, variant=args.variant,
+              id=Path(args.image).stem, **{"seed": args.seed, **options})
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(args.image).stem
+    res.to_json(out / f"{stem}.json")
+    written = [out / f"{stem}.json"]
+    if res.success:
+        written.append(res.export(out / f"{stem}.glb"))
+        cv2.imwrite(str(out / f"{stem}_overlay.png"), res.overlay()[:, :, ::-1])
+        written.append(out / f"{stem}_overlay.png")
+    for p in written:
+        print(p)
+    if not res.success:
+        print(f"sqfit fit: the fit failed: {res.message}", file=sys.stderr)
+        return 1
+    log.info("%s", res)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
     p = argparse.ArgumentParser(prog="sqfit", description="Superquadric human-object reconstruction.")
     p.add_argument("--version", action="version", version=f"sqfit {__version__}")
-    p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors, no progress bar")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    # the same flags after the subcommand (sqfit batch ... --quiet)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="only warnings and errors, no progress bar")
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    _add = sub.add_parser
+    sub.add_parser = lambda *a, **k: _add(*a, parents=[common], **k)
     sub.required = True
 
     d = sub.add_parser("demo", help="run the main job on the embedded sample")
@@ -122,7 +282,51 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--train-fraction", type=float, default=0.7, help="train share per category (default: %(default)s)")
     s.add_argument("--categories", default=None, help="comma-separated subset of categories")
     s.add_argument("--overwrite", action="store_true", help="replace a dataset already in OUT")
-    s.set_defaults(func=_cmd_synth, needs_parser=True)
+    s.set_defaults(func=_cmd_synth, parser=s)
+
+    b = sub.add_parser("batch", help="fit a dataset split: one result file per sample, resumable",
+                       description="Fit every sample of a split.  Each result is written atomically to "
+                                   "RESULTS/<id>.json, a failure to RESULTS/<id>.error.json; --resume "
+                                   "completes an interrupted batch.  Exit code 1 when a sample failed, "
+                                   "130 when interrupted.")
+    b.add_argument("dataset", metavar="DATASET", help="a sqfit dataset folder (sqfit synth)")
+    b.add_argument("--split", default="test", choices=("train", "test"), help="(default: %(default)s)")
+    b.add_argument("--out", required=True, metavar="RESULTS", help="results folder")
+    b.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
+    b.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    b.add_argument("--limit", type=int, default=None, metavar="K", help="only the first K samples")
+    b.add_argument("--resume", action="store_true", help="skip samples whose result is complete")
+    b.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="fit on a Dask distributed scheduler, e.g. tcp://10.0.0.1:8786, instead of locally")
+    b.add_argument("--glb", action="store_true", help="also write RESULTS/<id>.glb")
+    b.add_argument("--option", action="append", metavar="NAME=VALUE",
+                   help="a fit option or weight (docs/fitting.md), e.g. yaw_hypotheses=12; repeatable")
+    b.set_defaults(func=_cmd_batch, parser=b)
+
+    e = sub.add_parser("eval", help="score batch results against the dataset's ground truth",
+                       description="Tables of the benchmark metrics per category and as means, one per "
+                                   "variant found in RESULTS (several folders are compared side by side).")
+    e.add_argument("results", metavar="RESULTS", nargs="+", help="results folder(s) of sqfit batch")
+    e.add_argument("--dataset", default=None, help="dataset folder (default: the one the batch fitted)")
+    e.add_argument("--split", default="test", choices=("train", "test"), help="(default: %(default)s)")
+    e.add_argument("--format", default="md", choices=("md", "csv", "json"), help="(default: %(default)s)")
+    e.add_argument("--output", default=None, help="write the report to this file instead of stdout")
+    e.add_argument("--plots", default=None, metavar="DIR", help="write matplotlib plots into DIR")
+    e.set_defaults(func=_cmd_eval, parser=e)
+
+    f = sub.add_parser("fit", help="fit one image; writes the result JSON, a GLB and an overlay PNG")
+    f.add_argument("image", metavar="IMAGE")
+    f.add_argument("--human-mask", default=None, metavar="M", help="human mask image (nonzero = human)")
+    f.add_argument("--object-mask", default=None, metavar="M", help="object mask image")
+    f.add_argument("--category", required=True, help="object category (see sqfit.categories())")
+    f.add_argument("--keypoints", default=None, metavar="K", help="COCO / OpenPose keypoint JSON")
+    f.add_argument("--camera", default=None, metavar="J", help="camera JSON with K, width, height")
+    f.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
+    f.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    f.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    f.add_argument("--option", action="append", metavar="NAME=VALUE",
+                   help="a fit option or weight (docs/fitting.md), e.g. hoi=0.5; repeatable")
+    f.set_defaults(func=_cmd_fit, parser=f)
 
     r = sub.add_parser("render", help="render a template (a category or 'human') to a PNG")
     r.add_argument("template")
@@ -141,8 +345,8 @@ def main(argv=None) -> int:
     if size is not None and size < 16:
         parser.error("--size must be at least 16")
     try:
-        if getattr(args, "needs_parser", False):
-            return int(args.func(args, parser) or 0)
+        if getattr(args, "parser", None) is not None:
+            return int(args.func(args, args.parser) or 0)
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError) as exc:
         print(f"sqfit {args.command}: error: {exc}", file=sys.stderr)

@@ -121,3 +121,21 @@ def detect_keypoints(kp2d, kp_depth, depth_map, rng, noise=NoiseModel()):
     det[drop] = 0.0
     info = {"inside": inside, "occluded": occluded, "dropped": drop, "swapped": swapped, "outlier": outlier}
     return det, info
+
+
+OBJECT_KP_SIGMA_PX = 3.0  # simulated object keypoint detector: pixel noise at 256 px
+OBJECT_KP_OUTLIER_RATE = 0.1
+OBJECT_KP_OUTLIER_SIGMA_PX = 20.0
+
+
+def detect_object_keypoints(part_centres_2d, size, rng):
+    """Noisy 2D object keypoints (one per part, x, y, confidence 1) from the
+    projected ground-truth part centres, as an object keypoint detector would
+    give them: the input of the ``obj_kp`` variant on the benchmark, which has
+    no object keypoint annotations of its own.  ``size`` is (H, W)."""
+    uv = np.asarray(part_centres_2d, float)
+    s = _scale(size)
+    uv = uv + rng.normal(0.0, OBJECT_KP_SIGMA_PX * s, uv.shape)
+    out = rng.random(len(uv)) < OBJECT_KP_OUTLIER_RATE
+    uv[out] += rng.normal(0.0, OBJECT_KP_OUTLIER_SIGMA_PX * s, (int(out.sum()), 2))
+    return np.c_[uv, np.ones(len(uv))]

@@ -1,0 +1,367 @@
+"""Batch fitting of a dataset split (``sqfit batch``).
+
+Every sample becomes one file in the results folder, written atomically
+(a temporary file in the same folder, then a rename):
+
+- ``<id>.json``: the :class:`~sqfit.FitResult` record (the gt.json keys plus
+  id, variant, success, message, terms, seconds) and a ``run`` entry (worker
+  seconds, peak memory, host);
+- ``<id>.error.json``: a sample that could not be fitted (a missing or
+  corrupt file, a fit that did not converge, an exception), with the message;
+- ``<id>.glb`` on request.
+
+A result file is complete or absent, so an interrupted batch (Ctrl-C,
+SIGTERM, kill -9) loses only the samples in flight, and ``resume=True``
+fits just the samples without a result.  Samples run in a local process
+pool (one process per core by default) or on a Dask distributed cluster;
+the parent process alone writes the results folder, so Dask workers only
+need to read the dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import time
+import traceback
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .datasets.format import Dataset, DatasetError, write_json
+
+log = logging.getLogger(__name__)
+
+RESULT = ".json"
+ERROR = ".error.json"
+BATCH_FILE = "batch.json"
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def result_path(out, sample_id) -> Path:
+    return Path(out) / f"{sample_id}{RESULT}"
+
+
+def error_path(out, sample_id) -> Path:
+    return Path(out) / f"{sample_id}{ERROR}"
+
+
+def is_complete(path) -> bool:
+    """True when ``path`` holds a whole result (it parses and names its sample)."""
+    try:
+        return "id" in json.loads(Path(path).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+
+
+def completed_ids(out, ids) -> set:
+    """The ids among ``ids`` whose result in ``out`` is complete."""
+    return {i for i in ids if is_complete(result_path(out, i))}
+
+
+# --------------------------------------------------------------------------
+# one sample (runs in a worker; never raises)
+def sample_inputs(sample, variant):
+    """The masks and extra keyword arguments :func:`sqfit.fit` gets for a
+    benchmark sample under ``variant``: an empty mask counts as no
+    detection; oracle_parts adds the GT part masks; obj_kp adds simulated
+    object keypoint detections (:func:`~sqfit.datasets.corrupt.detect_object_keypoints`,
+    seeded by the sample id)."""
+    import zlib
+
+    from .datasets.corrupt import detect_object_keypoints
+
+    masks = {k: m for k, m in sample.masks.items() if m.any()}
+    kw = {}
+    if variant == "oracle_parts":
+        masks["parts"] = sample.part_masks("object")
+    if variant == "obj_kp":
+        if sample.gt is None:
+            raise DatasetError(f"sample {sample.id}: obj_kp on the benchmark needs gt.json")
+        centres = np.asarray([r["translation"] for r in sample.gt["object"]["primitives"]])
+        rng = np.random.default_rng(zlib.crc32(sample.id.encode()))
+        kw["object_keypoints"] = detect_object_keypoints(
+            sample.camera.project(centres), (sample.camera.height, sample.camera.width), rng)
+    keypoints = sample.keypoints if np.any(sample.keypoints[:, 2] > 0) else None
+    return masks, keypoints, kw
+
+
+def _all_finite(obj) -> bool:
+    if isinstance(obj, float):
+        return bool(np.isfinite(obj))
+    if isinstance(obj, dict):
+        return all(_all_finite(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return all(_all_finite(v) for v in obj)
+    return True
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+
+
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+
+
+def fit_sample(root, split, sample_id, variant="full", options=None) -> dict:
+    """Fit one sample of ``root``'s ``split``.  Returns an outcome dict:
+    ``{"id", "ok", "result" (the FitResult dict, or None), "error" (None or
+    {"kind", "message", ...}), "run" {...}}``.  Never raises: a missing or
+    corrupt file, a failed fit and an exception are all outcomes."""
+    from .datasets.format import read_sample
+    from .fit import fit
+
+    t0 = time.perf_counter()
+    out = {"id": sample_id, "ok": False, "result": None, "error": None}
+    try:
+        sample = read_sample(Path(root) / "samples" / sample_id, sample_id)
+        masks, keypoints, kw = sample_inputs(sample, variant)
+        res = fit(sample.image, masks, sample.category, keypoints, sample.camera, variant=variant,
+                  id=sample.id, **kw, **(options or {}))
+        d = res.to_dict()
+        finite = _all_finite(d)
+        if not res.success:
+            out["error"] = {"kind": "fit failed", "message": res.message}
+        elif not finite:
+            out["error"] = {"kind": "fit failed", "message": "the result holds a NaN or infinite value"}
+        else:
+            out["ok"] = True
+        if not finite:  # no NaN reaches a results file
+            d = None
+        out["result"] = d
+    except DatasetError as exc:
+        out["error"] = {"kind": "input", "message": str(exc)}
+    except ValueError as exc:  # the API rejected the observations (e.g. both masks empty)
+        out["error"] = {"kind": "input", "message": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - one sample's failure must not end the batch
+        out["error"] = {"kind": "exception", "message": f"{type(exc).__name__}: {exc}",
+                        "traceback": traceback.format_exc()}
+    out["run"] = {"seconds": time.perf_counter() - t0, "peak_rss_mb": _peak_rss_mb(),
+                  "host": platform.node(), "pid": os.getpid()}
+    return out
+
+
+# --------------------------------------------------------------------------
+# the batch
+@dataclass
+class BatchSummary:
+    total: int  # samples in the selection
+    skipped: int = 0  # already complete (resume)
+    done: int = 0
+    failed: int = 0
+    interrupted: bool = False
+    seconds: float = 0.0
+    failures: list = field(default_factory=list)  # (id, message)
+    peak_rss_mb: float = 0.0  # the largest peak of any worker
+
+    @property
+    def remaining(self) -> int:
+        return self.total - self.skipped - self.done - self.failed
+
+    def __str__(self) -> str:
+        rate = self.done / self.seconds if self.seconds > 0 else 0.0
+        s = (f"{self.done} fitted, {self.failed} failed, {self.skipped} already done, "
+             f"{self.remaining} left of {self.total} in {self.seconds:.1f} s ({rate:.2f} samples/s)")
+        if self.interrupted:
+            s += "; interrupted: rerun with --resume to complete the rest"
+        return s
+
+
+def check_results_folder(out) -> Path:
+    """Create ``out`` if needed and check that it is writable (OSError otherwise)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / f".sqfit-write-test-{os.getpid()}"
+    probe.write_text("")
+    probe.unlink()
+    return out
+
+
+def existing_results(out) -> list:
+    return sorted(p for p in Path(out).glob(f"*{RESULT}") if p.name != BATCH_FILE)
+
+
+def select_ids(dataset: Dataset, limit=None) -> list:
+    ids = list(dataset.ids)
+    return ids[:limit] if limit else ids
+
+
+def _write_outcome(out, o, glb=False):
+    sid = o["id"]
+    if o["ok"]:
+        d = dict(o["result"], run=o["run"])
+        if glb:
+            from .fit.result import FitResult
+
+            try:
+                FitResult.from_dict(d).export(Path(out) / f"{sid}.glb")
+            except Exception as exc:  # noqa: BLE001 - the JSON result still stands
+                log.warning("%s: GLB export failed: %s", sid, exc)
+        write_json(result_path(out, sid), d)
+        error_path(out, sid).unlink(missing_ok=True)
+    else:
+        e = dict(o["error"], id=sid, run=o["run"])
+        if o.get("result") is not None:
+            e["result"] = o["result"]
+        write_json(error_path(out, sid), e)
+
+
+def _local_outcomes(tasks, workers) -> Iterator[dict]:
+    """Outcomes from a local process pool, at most ``workers`` samples in
+    flight.  A worker that dies (a crash, the out-of-memory killer) breaks the
+    pool: a new one is started and the samples in flight are retried once;
+    a sample that breaks it twice is reported as failed."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    for v in _THREAD_VARS:  # one thread per worker: the processes are the parallelism
+        os.environ[v] = "1"
+    queue = list(tasks)[::-1]
+    crashes = {}
+    pool = None
+    try:
+        while queue:
+            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
+            running = {}
+            try:
+                while queue or running:
+                    while queue and len(running) < workers:
+                        t = queue.pop()
+                        running[pool.submit(fit_sample, *t)] = t
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        t = running.pop(f)
+                        yield f.result()
+            except BrokenProcessPool:
+                for f, t in running.items():
+                    crashes[t[2]] = crashes.get(t[2], 0) + 1
+                    if crashes[t[2]] >= 2:
+                        yield {"id": t[2], "ok": False, "result": None,
+                               "error": {"kind": "worker died",
+                                         "message": "the worker process died twice on this sample "
+                                                    "(a crash or the out-of-memory killer)"},
+                               "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": platform.node()}}
+                    else:
+                        queue.append(t)
+                log.warning("a worker process died; restarting the pool")
+            finally:
+                _stop_pool(pool)
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
+def _stop_pool(pool):
+    """Shut a process pool down now: queued tasks are cancelled and running
+    workers killed (their samples have no result yet and are fitted on resume)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+    for p in procs:
+        p.join(timeout=5)
+
+
+def _dask_outcomes(tasks, address) -> Iterator[dict]:
+    """Outcomes from a Dask distributed scheduler at ``address``."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - depends on the install
+        raise ImportError("--dask needs Dask distributed: pip install 'sqfit[dask]'") from None
+    client = Client(address, timeout="30s")
+    try:
+        futures = [client.submit(fit_sample, *t, key=f"sqfit-fit-{t[2]}-{t[3]}", pure=False) for t in tasks]
+        try:
+            for f in as_completed(futures):
+                try:
+                    yield f.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker, a serialisation error
+                    sid = f.key.removeprefix("sqfit-fit-").rsplit("-", 1)[0]
+                    yield {"id": sid, "ok": False, "result": None,
+                           "error": {"kind": "exception", "message": f"{type(exc).__name__}: {exc}"},
+                           "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": "?"}}
+        finally:
+            client.cancel([f for f in futures if not f.done()])
+    finally:
+        client.close()
+
+
+def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit=None, resume=False,
+              dask=None, glb=False, progress=True, options=None) -> BatchSummary:
+    """Fit the ``split`` of ``dataset`` (a folder) into the folder ``out``.
+
+    ``workers``: local processes (default: all cores); ``dask``: the address
+    of a Dask distributed scheduler instead (``tcp://host:8786``);
+    ``limit``: only the first K samples; ``resume``: skip samples whose result
+    is complete; ``glb``: also write ``<id>.glb``; ``options``: keyword
+    options of :func:`sqfit.fit`.  KeyboardInterrupt (Ctrl-C, or SIGTERM
+    turned into one by the CLI) stops the batch after writing every finished
+    result; the summary then says ``interrupted``.
+    """
+    from .fit.options import VARIANTS
+
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if limit is not None and limit < 1:
+        raise ValueError(f"limit must be >= 1, got {limit}")
+    ds = Dataset(dataset, split)
+    out = check_results_folder(out)
+    for tmp in out.glob(".tmp-*"):  # left by a write that a kill -9 cut short
+        tmp.unlink(missing_ok=True)
+    ids = select_ids(ds, limit)
+    summary = BatchSummary(total=len(ids))
+    done_before = completed_ids(out, ids) if resume else set()
+    summary.skipped = len(done_before)
+    todo = [i for i in ids if i not in done_before]
+    write_json(out / BATCH_FILE, {"dataset": str(Path(dataset).resolve()), "split": split, "variant": variant,
+                                  "options": options or {}, "samples": len(ids),
+                                  "sqfit_version": _version()})
+    tasks = [(str(ds.root), split, i, variant, options) for i in todo]
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), disable=not progress, unit="img", dynamic_ncols=True, desc=f"sqfit {variant}")
+    t0 = time.perf_counter()
+    outcomes = _dask_outcomes(tasks, dask) if dask else _local_outcomes(tasks, workers)
+    try:
+        for o in outcomes:
+            _write_outcome(out, o, glb)
+            summary.peak_rss_mb = max(summary.peak_rss_mb, o["run"].get("peak_rss_mb", 0.0))
+            if o["ok"]:
+                summary.done += 1
+            else:
+                summary.failed += 1
+                summary.failures.append((o["id"], o["error"]["message"]))
+                log.warning("%s failed: %s", o["id"], o["error"]["message"])
+            bar.set_postfix(done=summary.done, failed=summary.failed, refresh=False)
+            bar.update()
+    except KeyboardInterrupt:
+        summary.interrupted = True
+    finally:
+        outcomes.close()
+        bar.close()
+        summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def _version():
+    from . import __version__
+
+    return __version__

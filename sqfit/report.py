@@ -1,0 +1,255 @@
+"""Evaluation reports of batch results (``sqfit eval``).
+
+A results folder written by :func:`sqfit.batch.run_batch` holds one
+``<id>.json`` per fitted sample and one ``<id>.error.json`` per failure.
+:func:`evaluate` scores each result against the dataset's gt.json with
+:func:`sqfit.metrics.evaluate_sample`; :func:`format_report` turns the rows
+into tables (markdown, CSV or JSON), one per variant and a comparison of the
+variants; :func:`make_plots` draws per-category errors, error against object
+visibility and grids of the best and worst fits.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from . import metrics
+from .batch import BATCH_FILE, ERROR, RESULT
+from .datasets.format import Dataset, _read_json
+
+log = logging.getLogger(__name__)
+
+COMPARE = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
+           "rotation_error_deg", "flip", "part_state_error", "translation_error_cm")
+
+
+def read_results(folder) -> list:
+    """The records of a results folder: ``{"id", "variant", "ok", "data"}``
+    with ``data`` the result (ok) or the error record."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"RESULTS folder {folder} does not exist")
+    meta = {}
+    if (folder / BATCH_FILE).exists():
+        meta = json.loads((folder / BATCH_FILE).read_text())
+    recs = {}
+    for p in sorted(folder.glob(f"*{RESULT}")):
+        if p.name == BATCH_FILE:
+            continue
+        try:
+            d = json.loads(p.read_text())
+        except (ValueError, UnicodeDecodeError):
+            log.warning("%s is not valid JSON; skipped", p)
+            continue
+        if p.name.endswith(ERROR):
+            sid = p.name[: -len(ERROR)]
+            if sid in recs:  # a success written after an old error counts
+                continue
+            recs[sid] = {"id": sid, "variant": meta.get("variant") or d.get("result", {}).get("variant", "?"),
+                         "ok": False, "data": d}
+        else:
+            sid = p.name[: -len(RESULT)]
+            recs[sid] = {"id": sid, "variant": d.get("variant") or meta.get("variant", "?"), "ok": True, "data": d}
+    return list(recs.values())
+
+
+def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS) -> dict:
+    """Score the results in ``folders`` against ``dataset``.  Returns
+    ``{label: rows}``; a label is the variant, with the folder name added when
+    two folders hold the same variant.  A row has the metrics of
+    :func:`sqfit.metrics.evaluate_sample` (None for a failed sample) and
+    ``success``, ``seconds``, ``visible_fraction_object``, ``message``."""
+    ds = Dataset(dataset, split)
+    known = set(ds.ids)
+    by_label = {}
+    seen_variants = {}
+    for folder in folders:
+        recs = read_results(folder)
+        for r in recs:
+            seen_variants.setdefault(r["variant"], set()).add(str(folder))
+    for folder in folders:
+        for r in read_results(folder):
+            if r["id"] not in known:
+                log.warning("%s: %s is not in the %s split of %s; skipped", folder, r["id"], split, dataset)
+                continue
+            label = r["variant"] if len(seen_variants[r["variant"]]) == 1 else f"{r['variant']} ({Path(folder).name})"
+            gt = _read_json(r["id"], ds.root / "samples" / r["id"] / "gt.json")
+            d = r["data"]
+            if r["ok"]:
+                row = metrics.evaluate_sample(d, gt, n=n_points)
+                row["message"] = d.get("message", "")
+            else:
+                row = {m: None for m in metrics.METRICS}
+                row.update(id=r["id"], category=gt["category"], message=d.get("message", ""))
+            row["success"] = r["ok"]
+            row["seconds"] = float((d.get("run") or {}).get("seconds", d.get("seconds", 0.0)) or 0.0)
+            row["visible_fraction_object"] = gt.get("scene", {}).get("visible_fraction_object")
+            row["folder"] = str(folder)
+            by_label.setdefault(label, []).append(row)
+    for label, rows in by_label.items():
+        rows.sort(key=lambda r: r["id"])
+        missing = len(known) - len(rows)
+        if missing:
+            log.warning("%s: %d of the %d samples of the split have no result", label, missing, len(known))
+    return by_label
+
+
+def summaries(rows_by_label) -> dict:
+    """Per label: :func:`sqfit.metrics.summarise` of the successful rows plus
+    ``failed``, ``samples`` and ``median_seconds``."""
+    out = {}
+    for label, rows in rows_by_label.items():
+        ok = [r for r in rows if r["success"]]
+        s = metrics.summarise(ok) if ok else {"categories": {}, "mean": {"n": 0}, "median": {"n": 0}}
+        s["samples"] = len(rows)
+        s["failed"] = len(rows) - len(ok)
+        secs = [r["seconds"] for r in rows if r["seconds"] > 0]
+        s["median_seconds"] = float(np.median(secs)) if secs else None
+        out[label] = s
+    return out
+
+
+def _f(v):
+    return "" if v is None else f"{v:.2f}"
+
+
+def format_report(rows_by_label, fmt="md") -> str:
+    """The report as markdown (a comparison of the variants, means over
+    categories and medians over samples, then one per-category table per
+    variant), CSV (one row per variant and category, then the means) or JSON
+    (the summaries and the per-sample rows)."""
+    summ = summaries(rows_by_label)
+    if fmt == "json":
+        return json.dumps({"summaries": summ, "samples": rows_by_label}, indent=1, default=float)
+    if fmt == "csv":
+        cols = metrics.METRICS
+        lines = [",".join(["variant", "category", "n", *cols])]
+        for label, s in summ.items():
+            for cat, v in [*s["categories"].items(), ("mean", s["mean"]), ("median", s["median"])]:
+                lines.append(",".join([label, cat, str(v["n"]), *(_f(v.get(c)) for c in cols)]))
+        return "\n".join(lines) + "\n"
+    if fmt != "md":
+        raise ValueError(f"format must be md, csv or json, got {fmt!r}")
+    lines = []
+    for stat in ("mean", "median"):
+        what = "mean over categories of the per-category means" if stat == "mean" else "median over all samples"
+        lines += [f"**{stat}** ({what}; flip is a rate; Chamfer and translation in cm, rotation and revolute "
+                  "part error in degrees, prismatic part error in cm)", "",
+                  "| variant | fitted | failed | " + " | ".join(metrics._HEAD[c] for c in COMPARE)
+                  + " | s / image (median) |",
+                  "|---|---|---|" + "---|" * (len(COMPARE) + 1)]
+        for label, s in summ.items():
+            m = s[stat]
+            lines.append(f"| {label} | {m['n']} | {s['failed']} | " + " | ".join(_f(m.get(c)) for c in COMPARE)
+                         + f" | {_f(s['median_seconds'])} |")
+        lines.append("")
+    for label, s in summ.items():
+        if s["categories"]:
+            lines += [f"### {label}: per category (means)", "", metrics.format_table(s, "md", COMPARE)]
+        fails = [r for r in rows_by_label[label] if not r["success"]]
+        if fails:
+            lines += [f"Failed samples of {label}:", ""]
+            lines += [f"- {r['id']}: {r['message']}" for r in fails]
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------
+# plots
+def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
+    """Write per_category.png, visibility.png and one overlays_<variant>.png
+    (the ``n_best`` best and worst fits by object Chamfer) into ``out_dir``;
+    returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summ = summaries(rows_by_label)
+    labels = list(summ)
+    cats = sorted({c for s in summ.values() for c in s["categories"]})
+    paths = []
+
+    panels = (("object_chamfer_cm", "object Chamfer (cm)"), ("human_chamfer_cm", "human Chamfer (cm)"),
+              ("rotation_error_deg", "object rotation error (deg)"), ("part_state_error", "part-state error"))
+    fig, axes = plt.subplots(len(panels), 1, figsize=(max(8, 0.6 * len(cats) + 2), 3 * len(panels)), sharex=True)
+    width = 0.8 / max(1, len(labels))
+    x = np.arange(len(cats))
+    for ax, (m, title) in zip(np.atleast_1d(axes), panels):
+        for k, label in enumerate(labels):
+            vals = [summ[label]["categories"].get(c, {}).get(m) for c in cats]
+            ax.bar(x + k * width, [np.nan if v is None else v for v in vals], width, label=label)
+        ax.set_ylabel(title)
+        ax.grid(axis="y", alpha=0.3)
+    ax.set_xticks(x + 0.4 - width / 2, cats, rotation=60, ha="right")
+    np.atleast_1d(axes)[0].legend(fontsize="small")
+    fig.tight_layout()
+    p = out_dir / "per_category.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    paths.append(p)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for label in labels:
+        rows = [r for r in rows_by_label[label] if r["success"] and r["visible_fraction_object"] is not None]
+        vis = [r["visible_fraction_object"] for r in rows]
+        for ax, m in zip(axes, ("object_chamfer_cm", "rotation_error_deg")):
+            ax.scatter(vis, [r[m] if r[m] is not None else np.nan for r in rows], s=12, alpha=0.7, label=label)
+    for ax, t in zip(axes, ("object Chamfer (cm)", "object rotation error (deg)")):
+        ax.set_xlabel("visible fraction of the object's surface samples")
+        ax.set_ylabel(t)
+        ax.set_yscale("symlog", linthresh=10)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize="small")
+    fig.tight_layout()
+    p = out_dir / "visibility.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    paths.append(p)
+
+    ds = Dataset(dataset, split)
+    for label in labels:
+        rows = sorted((r for r in rows_by_label[label] if r["success"] and r["object_chamfer_cm"] is not None),
+                      key=lambda r: r["object_chamfer_cm"])
+        if not rows:
+            continue
+        k = min(n_best, max(1, len(rows) // 2))
+        best, worst = rows[:k], (rows[-k:][::-1] if len(rows) > k else [])
+        p = out_dir / f"overlays_{_safe(label)}.png"
+        _overlay_grid(best, worst, ds, p, plt, label)
+        paths.append(p)
+    return paths
+
+
+def _safe(label):
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+
+
+def _overlay_grid(best, worst, ds, path, plt, label):
+    from .datasets.format import read_sample
+    from .fit.result import FitResult
+
+    n = len(best)
+    fig, axes = plt.subplots(2, n, figsize=(2.6 * n + 0.4, 5.6), squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for k, r in [(k, r) for k, r in enumerate(best)] + [(n + k, r) for k, r in enumerate(worst)]:
+        ax = axes[k // n, k % n]
+        smp = read_sample(ds.root / "samples" / r["id"], r["id"])
+        d = json.loads((Path(r["folder"]) / f"{r['id']}{RESULT}").read_text())
+        res = FitResult.from_dict(d)
+        res.camera = res.camera or smp.camera
+        ax.imshow(res.overlay(smp.image))
+        ax.set_title(f"{r['id']}\nobject CD {r['object_chamfer_cm']:.1f} cm", fontsize=8)
+    axes[0, 0].text(-0.08, 0.5, "best", transform=axes[0, 0].transAxes, rotation=90, va="center", ha="right")
+    axes[1, 0].text(-0.08, 0.5, "worst", transform=axes[1, 0].transAxes, rotation=90, va="center", ha="right")
+    fig.suptitle(f"{label}: best and worst fits by object Chamfer")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
