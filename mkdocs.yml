@@ -9,6 +9,7 @@ nav:
   - Synthetic benchmark: dataset.md
   - Data format: data-format.md
   - Fitting: fitting.md
+  - Command line: command-line.md
   - Results: results.md
   - Benchmarks: benchmarks.md
   - Dependencies: dependencies.md

@@ -190,8 +190,29 @@ def existing_results(out) -> list:
     return sorted(p for p in Path(out).glob(f"*{RESULT}") if p.name != BATCH_FILE)
 
 
-def select_ids(dataset: Dataset, limit=None) -> list:
+def sample_category(dataset: Dataset, sample_id) -> str:
+    """A sample's category: from its gt.json when there is one, else the id's
+    prefix (sqfit ids are <category>_<number>)."""
+    gt = dataset.root / "samples" / sample_id / "gt.json"
+    try:
+        return json.loads(gt.read_text())["category"]
+    except (OSError, ValueError, KeyError):
+        return sample_id.rsplit("_", 1)[0]
+
+
+def select_ids(dataset: Dataset, limit=None, per_category=None) -> list:
+    """The split's ids in order; ``per_category`` keeps the first K of each
+    category, then ``limit`` the first K of what is left."""
     ids = list(dataset.ids)
+    if per_category:
+        seen = {}
+        keep = []
+        for i in ids:
+            c = sample_category(dataset, i)
+            seen[c] = seen.get(c, 0) + 1
+            if seen[c] <= per_category:
+                keep.append(i)
+        ids = keep
     return ids[:limit] if limit else ids
 
 
@@ -301,13 +322,14 @@ def _dask_outcomes(tasks, address) -> Iterator[dict]:
         client.close()
 
 
-def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit=None, resume=False,
-              dask=None, glb=False, progress=True, options=None) -> BatchSummary:
+def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit=None, per_category=None,
+              resume=False, dask=None, glb=False, progress=True, options=None) -> BatchSummary:
     """Fit the ``split`` of ``dataset`` (a folder) into the folder ``out``.
 
     ``workers``: local processes (default: all cores); ``dask``: the address
     of a Dask distributed scheduler instead (``tcp://host:8786``);
-    ``limit``: only the first K samples; ``resume``: skip samples whose result
+    ``limit``: only the first K samples; ``per_category``: only the first K
+    of each category; ``resume``: skip samples whose result
     is complete; ``glb``: also write ``<id>.glb``; ``options``: keyword
     options of :func:`sqfit.fit`.  KeyboardInterrupt (Ctrl-C, or SIGTERM
     turned into one by the CLI) stops the batch after writing every finished
@@ -322,11 +344,13 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
         raise ValueError(f"workers must be >= 1, got {workers}")
     if limit is not None and limit < 1:
         raise ValueError(f"limit must be >= 1, got {limit}")
+    if per_category is not None and per_category < 1:
+        raise ValueError(f"per_category must be >= 1, got {per_category}")
     ds = Dataset(dataset, split)
     out = check_results_folder(out)
     for tmp in out.glob(".tmp-*"):  # left by a write that a kill -9 cut short
         tmp.unlink(missing_ok=True)
-    ids = select_ids(ds, limit)
+    ids = select_ids(ds, limit, per_category)
     summary = BatchSummary(total=len(ids))
     done_before = completed_ids(out, ids) if resume else set()
     summary.skipped = len(done_before)

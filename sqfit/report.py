@@ -57,12 +57,15 @@ def read_results(folder) -> list:
     return list(recs.values())
 
 
-def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS) -> dict:
+def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False) -> dict:
     """Score the results in ``folders`` against ``dataset``.  Returns
     ``{label: rows}``; a label is the variant, with the folder name added when
     two folders hold the same variant.  A row has the metrics of
     :func:`sqfit.metrics.evaluate_sample` (None for a failed sample) and
-    ``success``, ``seconds``, ``visible_fraction_object``, ``message``."""
+    ``success``, ``seconds``, ``visible_fraction_object``, ``message``.
+    ``common``: keep only the samples that every label has (a result or a
+    failure), so that variants run on different subsets compare like with
+    like."""
     ds = Dataset(dataset, split)
     known = set(ds.ids)
     by_label = {}
@@ -90,6 +93,9 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS) ->
             row["visible_fraction_object"] = gt.get("scene", {}).get("visible_fraction_object")
             row["folder"] = str(folder)
             by_label.setdefault(label, []).append(row)
+    if common and by_label:
+        shared = set.intersection(*({r["id"] for r in rows} for rows in by_label.values()))
+        by_label = {k: [r for r in rows if r["id"] in shared] for k, rows in by_label.items()}
     for label, rows in by_label.items():
         rows.sort(key=lambda r: r["id"])
         missing = len(known) - len(rows)

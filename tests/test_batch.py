@@ -208,3 +208,23 @@ def test_fit_cli_writes_result_glb_and_overlay(dataset, tmp_path):
     r = _cli("fit", str(s / "missing.png"), "--object-mask", str(s / "object_mask.png"), "--category", "laptop",
              "--out", str(out))
     assert r.returncode == 2 and "IMAGE" in r.stderr
+
+
+def test_per_category_selection_and_common_samples(finished, tmp_path):
+    from sqfit.batch import select_ids
+    from sqfit.datasets.format import Dataset
+    from sqfit.report import evaluate
+
+    ds, out, _ = finished
+    assert select_ids(Dataset(ds), per_category=1) == ["laptop_0000", "door_0000"]
+    assert select_ids(Dataset(ds), limit=2, per_category=2) == ["laptop_0000", "laptop_0001"]
+    part = tmp_path / "part"
+    part.mkdir()
+    for i in ("laptop_0000", "door_0000"):
+        d = json.loads((out / f"{i}.json").read_text())
+        d["variant"] = "no_iuv"
+        (part / f"{i}.json").write_text(json.dumps(d))
+    rows = evaluate([out, part], ds, common=True)
+    assert {k: [r["id"] for r in v] for k, v in rows.items()} == {
+        "full": ["door_0000", "laptop_0000"], "no_iuv": ["door_0000", "laptop_0000"]}
+    assert len(evaluate([out, part], ds)["full"]) == 6

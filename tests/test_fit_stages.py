@@ -85,3 +85,56 @@ def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     monkeypatch.setattr(stages, "fit_human", behind)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
     assert not r.success and "depth diverged" in r.message and r.human is None
+
+
+def _parts_term_only(search):
+    """Switch the search's silhouette and coverage off: only the part term
+    (and nothing else) can move the joint."""
+    search.forbidden = np.zeros_like(search.forbidden)
+    search.w_cov = 0.0
+
+
+SCENES = [(c, i) for c in ("microwave", "refrigerator", "laptop", "oven") for i in range(4)]
+
+
+def _part_term_errors(use_proxy):
+    """Final joint error (degrees) of the part term alone, from the joint
+    23 degrees off (both ways for GT part masks), over SCENES."""
+    from sqfit.observe import image_edges
+
+    errs = []
+    for cat, idx in SCENES:
+        s, t, P = clean_object_scene(cat, idx)
+        lo, hi = t.leaves[0].joint.limits
+        for by in ((0.4 if P[f"{t.leaves[0].name}.q"].value < 1.0 else -0.4,) if use_proxy else (0.4, -0.4)):
+            search = ObjectSearch(t, s.camera, s.gt_masks["object"], None, scale_prior=0.0, base_params=P)
+            z_true = search.z_from_params(P)
+            z0 = z_true.copy()
+            z0[9] = np.clip(z_true[9] + by, lo, hi)
+            if use_proxy:  # seeded by the wrong hypothesis
+                search.part_labels = iuv_proxy_labels(image_edges(s.image), s.gt_masks["object"], search.render(z0))
+            else:
+                parts = {k.split("/", 1)[1]: m for k, m in s.gt_masks["parts"].items() if k.startswith("object/")}
+                search.part_labels = stages.part_label_map(t, parts)
+            _parts_term_only(search)
+            z, _ = search.optimise(z0, [9], 100)
+            errs.append(math.degrees(abs(z[9] - z_true[9])))
+    return np.array(errs)
+
+
+def test_part_mask_term_alone_recovers_joint_values():
+    """GT part masks and the part term alone (no silhouette, no coverage):
+    the door, lid or oven door comes back from 23 degrees off.  Pixel counts
+    are piecewise constant and some views are ambiguous (a door seen edge-on
+    at 90 or 110 degrees covers the same pixels), so the claim is about the
+    median over 16 scenes and both directions."""
+    errs = _part_term_errors(use_proxy=False)
+    assert np.median(errs) < 8.0 and np.mean(errs < 8.0) > 0.6
+
+
+def test_iuv_proxy_alone_recovers_joint_values():
+    """The learned-free proxy, seeded by the wrong hypothesis, segments the
+    image along its edges well enough that the part term alone moves the
+    joint back: the median error is halved from 23 degrees."""
+    errs = _part_term_errors(use_proxy=True)
+    assert np.median(errs) < 11.5 and np.mean(errs < 23.0 - 1.0) > 0.5

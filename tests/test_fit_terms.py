@@ -118,3 +118,29 @@ def test_interpenetration_term_penalises_only_points_inside():
 def test_scale_and_pose_priors():
     assert terms.scale_prior_residuals([0.0, np.log(1.2)]) == [0.0, np.log(1.2)]
     assert terms.pose_prior_residuals({"a": 0.5}, ["a"], [0.1], [0.2]) == [pytest.approx(2.0)]
+
+
+def test_contact_term_pulls_a_held_object_to_the_hand():
+    box = sqfit.Superquadric([0.1, 0.15, 0.03], [0.2, 0.2], [0.0, 0.0, 2.5])
+    raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
+    wrist = (0.0, 0.0, 2.5 - 0.03)  # on the box's front face
+    far_wrist = (5.0, 0.0, 2.5)
+    r_touch = terms.contact_residuals([wrist, far_wrist], raw)[0]
+    assert 0.0 <= r_touch < 0.03
+    r_near = terms.contact_residuals([(0.0, 0.0, 2.3)], raw)[0]  # 17 cm off
+    r_far = terms.contact_residuals([(0.0, 0.0, 0.5)], raw)[0]  # 2 m off
+    assert r_touch < r_near < r_far <= 0.3  # grows with the distance, bounded by sigma
+    # numpy and CasADi give the same number
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("f", [x], terms.contact_residuals([(x[0], x[1], x[2])], raw))
+    assert float(f([0.0, 0.0, 2.3])) == pytest.approx(r_near, rel=1e-9)
+    # a least-squares solve on the contact term alone brings the box back to the hand
+    t = ca.SX.sym("t", 3)
+    moved = {"b": (box.size, box.eps, t, box.matrix)}
+    prob = LeastSquares(t, {"contact": (1.0, terms.contact_residuals([wrist], moved))})
+    tv, _ = prob.solve(np.array([0.0, 0.0, 2.75]), np.full(3, -10.0), np.full(3, 10.0), 100)
+    def gap(t):  # the wrist's distance to the box's front face
+        return t[2] - box.size[2] - wrist[2]
+
+    # from 25 cm away to touching, up to the soft minimum's bias (tau log 2 = 2 cm)
+    assert gap(np.array([0.0, 0.0, 2.75])) > 0.2 and abs(gap(tv)) < 0.025

@@ -128,6 +128,8 @@ def _cmd_batch(args, parser) -> int:
         parser.error("--workers must be >= 1")
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be >= 1")
+    if args.per_category is not None and args.per_category < 1:
+        parser.error("--per-category must be >= 1")
     try:
         Dataset(args.dataset, args.split)
     except (FileNotFoundError, DatasetError) as exc:
@@ -146,7 +148,7 @@ def _cmd_batch(args, parser) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
     summary = run_batch(args.dataset, out, split=args.split, variant=args.variant, workers=args.workers,
-                        limit=args.limit, resume=args.resume, dask=args.dask, glb=args.glb,
+                        limit=args.limit, per_category=args.per_category, resume=args.resume, dask=args.dask, glb=args.glb,
                         progress=not args.quiet, options=options)
     print(summary)
     for sid, msg in summary.failures[:20]:
@@ -178,7 +180,7 @@ def _cmd_eval(args, parser) -> int:
         Dataset(dataset, args.split)
     except (FileNotFoundError, DatasetError) as exc:
         parser.error(f"--dataset: {exc}")
-    rows = evaluate(args.results, dataset, args.split)
+    rows = evaluate(args.results, dataset, args.split, common=args.common)
     if not rows:
         parser.error("no results found in " + ", ".join(args.results))
     text = format_report(rows, args.format)
@@ -295,6 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
     b.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     b.add_argument("--limit", type=int, default=None, metavar="K", help="only the first K samples")
+    b.add_argument("--per-category", type=int, default=None, metavar="K",
+                   help="only the first K samples of each category")
     b.add_argument("--resume", action="store_true", help="skip samples whose result is complete")
     b.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="fit on a Dask distributed scheduler, e.g. tcp://10.0.0.1:8786, instead of locally")
@@ -312,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--format", default="md", choices=("md", "csv", "json"), help="(default: %(default)s)")
     e.add_argument("--output", default=None, help="write the report to this file instead of stdout")
     e.add_argument("--plots", default=None, metavar="DIR", help="write matplotlib plots into DIR")
+    e.add_argument("--common", action="store_true",
+                   help="only the samples every variant has a result or failure for (compare like with like)")
     e.set_defaults(func=_cmd_eval, parser=e)
 
     f = sub.add_parser("fit", help="fit one image; writes the result JSON, a GLB and an overlay PNG")

@@ -23,7 +23,9 @@ class Weights:
     scale_prior: float = 4.0  # (log scale)^2 toward the template's real-world size
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
-    floor: float = 20.0  # floor-standing objects: root height above the person's floor, metres^2
+    contact: float = 0.5  # object search: a wrist near the object's surface (contact categories), in [0, 1)
+    contact_joint: float = 500.0  # joint stage: the same, metres^2 (Geman-McClure, scale 0.3 m)
+    floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ from ..layout import yaw as yaw_matrix
 from ..render.fast import render_labels
 from ..render.scene import SceneArrays
 from ..templates.articulated import pose_object
+from . import terms
 
 
 class ObjectSearch:
@@ -53,6 +54,7 @@ class ObjectSearch:
         self.best = (math.inf, None)
         self.front_prior = None  # (R_human, expected front in the human frame, weight)
         self.floor_prior = None  # (floor point, up direction, expected root height, half height, weight)
+        self.contact_prior = None  # (wrists (2, 3) of the fitted human, weight)
 
     # z <-> parameters --------------------------------------------------------
     def bounds(self):
@@ -112,8 +114,8 @@ class ObjectSearch:
         return z
 
     # loss ----------------------------------------------------------------------
-    def render(self, z):
-        raw = pose_object(self.t, self.values(z))
+    def render(self, z, raw=None):
+        raw = pose_object(self.t, self.values(z)) if raw is None else raw
         prims = [raw[p.name] for p in self.t.parts]
         scene = SceneArrays(np.array([p[0] for p in prims]), np.array([p[1] for p in prims]),
                             np.array([p[2] for p in prims]), np.array([p[3] for p in prims]),
@@ -121,13 +123,16 @@ class ObjectSearch:
         return render_labels(scene, self.cam, labels=self._part_index + 1)
 
     def loss_terms(self, z):
-        lab = self.render(z)
+        raw = pose_object(self.t, self.values(z))
+        lab = self.render(z, raw)
         model = lab > 0
         fp = np.count_nonzero(model & self.forbidden)
         fn = np.count_nonzero(self.obj & ~model)
         out = {"silhouette": fp / self.n_obj, "coverage": fn / self.n_obj}
         if self.part_labels is not None:
-            known = self.obj & model & (self.part_labels > 0)
+            # labelled pixels the model does not explain with the same part
+            # (a part rendered elsewhere or missing both count)
+            known = self.obj & (self.part_labels > 0)
             out["parts"] = np.count_nonzero(known & (lab != self.part_labels)) / self.n_obj
         out["scale"] = float(np.sum(np.asarray(z[6:9]) ** 2))
         if self.front_prior is not None:
@@ -138,6 +143,10 @@ class ObjectSearch:
             p0, up, h0, a_y, _ = self.floor_prior
             h = float((np.asarray(z[3:6]) - p0) @ up)
             out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
+        if self.contact_prior is not None:
+            wrists, _ = self.contact_prior
+            r = terms.contact_residuals(list(map(tuple, wrists)), raw)[0]
+            out["contact"] = float(r / 0.3) ** 2  # in [0, 1)
         return out, lab
 
     def loss(self, z):
@@ -145,7 +154,8 @@ class ObjectSearch:
         v = (terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
              + self.w_scale * terms["scale"]
              + (self.front_prior[2] * terms["front"] if self.front_prior is not None else 0.0)
-             + (self.floor_prior[4] * terms["floor"] if self.floor_prior is not None else 0.0))
+             + (self.floor_prior[4] * terms["floor"] if self.floor_prior is not None else 0.0)
+             + (self.contact_prior[1] * terms["contact"] if self.contact_prior is not None else 0.0))
         self.evals += 1
         if v < self.best[0]:
             self.best = (v, np.array(z, float))

@@ -223,6 +223,15 @@ def floor_from_human(ph):
     return pts[np.argmin(pts @ up)], up
 
 
+WRISTS = (COCO17.index("left_wrist"), COCO17.index("right_wrist"))
+
+
+def wrists_from_human(ph):
+    """The fitted human's two wrists (2, 3), camera frame."""
+    kp = terms.human_keypoints_3d(_human_template(), ph.values())
+    return np.array([kp[i] for i in WRISTS], float)
+
+
 @lru_cache(maxsize=1)
 def _human_template():
     from ..templates.template import load_template
@@ -258,15 +267,26 @@ def fit_object(t, obs, opts, rng, human_params=None):
     if human_params is not None and opts.use_hoi and stats and opts.weights.hoi > 0:
         Rh = matrix_from_axis_angle([human_params[f"rot_{a}"].value for a in "xyz"])
         search.front_prior = (Rh, np.asarray(stats["front_in_human"]), 0.1 * opts.weights.hoi)
+    if human_params is not None and opts.use_hoi and stats and stats.get("contact") and opts.weights.contact > 0:
+        search.contact_prior = (wrists_from_human(human_params), opts.weights.contact)
     sup = t.data.get("support_height")
     if human_params is not None and sup is not None and opts.weights.floor > 0:
         search.floor_prior = (*floor_from_human(human_params), float(sup),
                               float(np.abs(t.root.matrix @ t.root.size)[1]), opts.weights.floor)
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
+    starts = []
+    if search.contact_prior is not None:
+        # a held object is at the depth of the hand: start there too
+        ys, xs = np.nonzero(obs.masks["object"])
+        ray = obs.camera.rays(np.array([[xs.mean(), ys.mean()]]))[0]
+        wr = search.contact_prior[0]
+        near = wr[np.argmin(np.linalg.norm(obs.camera.project(wr) - [xs.mean(), ys.mean()], axis=1))]
+        starts.append(ray * (near[2] / ray[2]))
     for R in rotation_hypotheses(opts.yaw_hypotheses, opts.elevation_hypotheses):
-        z = search.initial_z(R, initial_translation(search, R, obs.camera))
-        hyps.append((search.loss(z), z))
+        for t0_ in [initial_translation(search, R, obs.camera), *starts]:
+            z = search.initial_z(R, t0_)
+            hyps.append((search.loss(z), z))
     hyps.sort(key=lambda a: a[0])
     n_leaves = len(t.leaves)
     coarse = []
@@ -394,6 +414,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             centres = terms.object_part_centres(t, vo)
             gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
             blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
+            if stats.get("contact") and w.contact_joint > 0:
+                blocks["contact"] = (w.contact_joint, terms.contact_residuals(
+                    [kp3[i] for i in WRISTS], raw_o))
         if w.interpenetration > 0:
             samples_h = terms.primitive_samples(mh.raw, coarse=True)
             blocks["interpenetration"] = (w.interpenetration,

@@ -142,6 +142,29 @@ def interpenetration_residuals(samples, raw_other):
     return res
 
 
+def contact_residuals(points, raw, sigma=0.3, tau=0.03):
+    """Contact: the soft-minimum distance (metres) from the nearest of
+    ``points`` (the wrists) to the surface of the nearest primitive of
+    ``raw`` ``{name: (size, eps, t, R)}``, as one Geman-McClure residual
+    ``sigma * d / sqrt(sigma^2 + d^2)``: quadratic for a hand near the object,
+    bounded by ``sigma^2`` for a scene where nobody touches it.  The distance
+    to a primitive is its EMS radial distance (along the ray through its
+    centre, from the superquadric's own implicit function); the soft minimum
+    ``-tau log sum exp(-d / tau)`` keeps the term smooth for CasADi (it is at
+    most 14 m, so an object far from both hands cannot overflow)."""
+    acc = None
+    for p in points:
+        pts = list(p) if is_symbolic(*p) else np.asarray(p, float)
+        for size, eps, t, R in raw.values():
+            d = sq.radial_distance(pts, size, eps, t, R)
+            ops = ops_for(d)
+            e = ops.total(ops.exp(-d / tau))
+            acc = e if acc is None else acc + e
+    ops = ops_for(acc)
+    d = -tau * ops.log(acc + 1e-200)
+    return [sigma * d / ops.sqrt(sigma**2 + d**2)]
+
+
 def object_part_centres(template, values):
     """Posed centres of the object's parts (the paper's object keypoints)."""
     return [tuple(object_point(template, values, p.name, p.translation)[k] for k in range(3))

@@ -50,7 +50,8 @@ def world_to_local(points, translation, R):
 
     ``p_local = R^T (p - t)``.  Returns the tuple ``(x, y, z)``.
     """
-    ops = ops_for(points, translation, R)
+    coords = tuple(points) if isinstance(points, (list, tuple)) else (points,)
+    ops = ops_for(*coords, translation, R)  # a list of CasADi coordinates is symbolic too
     x, y, z = _split_points(points, ops)
     dx = x - ops.param(translation, 0)
     dy = y - ops.param(translation, 1)
