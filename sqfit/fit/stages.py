@@ -187,13 +187,18 @@ def fit_human(h, obs, opts):
     # orientations compete and the better fit is kept
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names}
     best = None
-    for _, yaw, Q in starts[:2]:
+    QB = _subset_problem(starts[0][2], free)
+    xb = _symbolic(QB)
+    vb = QB.values(xb)
+    probB = LeastSquares(xb, {"keypoints": (w.keypoints, kp_block(h.pose(QB, xb), vb, None, wide)),
+                              "pose_prior": (4 * w.human_pose_prior, prior_block(vb))})
+    loB, hiB = QB.bounds()
+    for _, yaw, Q in starts[:2]:  # one problem, two starting points
         Q = _subset_problem(Q, free)
-        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v, None, wide)),
-                                            "pose_prior": (4 * w.human_pose_prior, prior_block(v))},
-                           opts.ipopt_iterations)
+        xv, inf = probB.solve(Q.vector(), loB, hiB, opts.ipopt_iterations)
+        info["evaluations"] += inf["evaluations"]
         if best is None or inf["cost"] < best[1]["cost"]:
-            best = (Q, inf, yaw)
+            best = (Q.updated(xv), inf, yaw)
     Q, inf, info["yaw_start"] = best
     # stage C: with the silhouette, weaker prior
     if dt is not None and w.human_silhouette > 0:

@@ -152,9 +152,11 @@ def contact_residuals(points, raw, sigma=0.3, tau=0.03):
     centre, from the superquadric's own implicit function); the soft minimum
     ``-tau log sum exp(-d / tau)`` keeps the term smooth for CasADi (it is at
     most 14 m, so an object far from both hands cannot overflow)."""
+    symbolic = any(is_symbolic(*p) for p in points)
+    # numbers: all points at once per primitive; CasADi: one point at a time
+    groups = [list(p) for p in points] if symbolic else [np.asarray(points, float)]
     acc = None
-    for p in points:
-        pts = list(p) if is_symbolic(*p) else np.asarray(p, float)
+    for pts in groups:
         for size, eps, t, R in raw.values():
             d = sq.radial_distance(pts, size, eps, t, R)
             ops = ops_for(d)
