@@ -236,7 +236,7 @@ def _write_outcome(out, o, glb=False):
         write_json(error_path(out, sid), e)
 
 
-def _local_outcomes(tasks, workers) -> Iterator[dict]:
+def _local_outcomes(tasks, workers, fn=fit_sample) -> Iterator[dict]:
     """Outcomes from a local process pool, at most ``workers`` samples in
     flight.  A worker that dies (a crash, the out-of-memory killer) breaks the
     pool: a new one is started and the samples in flight are retried once;
@@ -259,13 +259,17 @@ def _local_outcomes(tasks, workers) -> Iterator[dict]:
                 while queue or running:
                     while queue and len(running) < workers:
                         t = queue.pop()
-                        running[pool.submit(fit_sample, *t)] = t
+                        running[pool.submit(fn, *t)] = t
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in finished:
-                        t = running.pop(f)
-                        yield f.result()
+                        o = f.result()  # BrokenProcessPool when a worker died
+                        del running[f]
+                        yield o
             except BrokenProcessPool:
                 for f, t in running.items():
+                    if f.done() and not f.cancelled() and f.exception() is None:
+                        yield f.result()  # finished before the pool broke
+                        continue
                     crashes[t[2]] = crashes.get(t[2], 0) + 1
                     if crashes[t[2]] >= 2:
                         yield {"id": t[2], "ok": False, "result": None,

@@ -228,3 +228,21 @@ def test_per_category_selection_and_common_samples(finished, tmp_path):
     assert {k: [r["id"] for r in v] for k, v in rows.items()} == {
         "full": ["door_0000", "laptop_0000"], "no_iuv": ["door_0000", "laptop_0000"]}
     assert len(evaluate([out, part], ds)["full"]) == 6
+
+
+def crash_on_bad(root, split, sample_id, variant, options):
+    """A stand-in worker: kills its own process on the sample "bad"."""
+    if sample_id == "bad":
+        os._exit(3)
+    return {"id": sample_id, "ok": True, "result": {"id": sample_id}, "error": None,
+            "run": {"seconds": 0.0, "peak_rss_mb": 1.0, "host": "x"}}
+
+
+def test_a_worker_that_dies_fails_only_its_sample():
+    from sqfit.batch import _local_outcomes
+
+    tasks = [("root", "test", i, "full", None) for i in ("a", "bad", "b", "c")]
+    outcomes = {o["id"]: o for o in _local_outcomes(tasks, 2, fn=crash_on_bad)}
+    assert set(outcomes) == {"a", "bad", "b", "c"}
+    assert outcomes["bad"]["error"]["kind"] == "worker died"
+    assert all(outcomes[i]["ok"] for i in ("a", "b", "c"))
