@@ -9,6 +9,7 @@ truth compare the same way whatever produced them.
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 import math
 
 import numpy as np
@@ -69,10 +70,24 @@ def height_scale(gt):
 
 def surface_points(records, n=CHAMFER_POINTS, dense=CHAMFER_DENSE, seed=0):
     """``(queries (n, 3), dense (dense, 3))``: a dense area-uniform sampling of
-    a model and a uniform subset of it.  Equal records give equal points."""
-    pts = sample_model(records, dense, seed)[0]
+    a model and a uniform subset of it.  Equal records give equal points
+    (the last few samplings are kept: one evaluation samples each model
+    several times)."""
+    return _surface_points(json.dumps(records, sort_keys=True), n, dense, seed)
+
+
+@lru_cache(maxsize=8)
+def _surface_points(key, n, dense, seed):
+    pts = sample_model(json.loads(key), dense, seed)[0]
     sub = np.random.default_rng(seed + 1).permutation(len(pts))[:n]
-    return pts[sub], pts
+    q, d = pts[sub], pts
+    q.flags.writeable = d.flags.writeable = False
+    return q, d
+
+
+def _chamfer_cm_points(qa, da, qb, db, scale):
+    d = 0.5 * (cKDTree(db).query(qa)[0].mean() + cKDTree(da).query(qb)[0].mean())
+    return 100.0 * scale * float(d)
 
 
 def chamfer_cm(pred_records, gt_records, scale=1.0, n=CHAMFER_POINTS, seed=0, dense=CHAMFER_DENSE):
@@ -83,10 +98,8 @@ def chamfer_cm(pred_records, gt_records, scale=1.0, n=CHAMFER_POINTS, seed=0, de
     times ``scale`` (the factor that makes the human 1.75 m tall).  Equal
     records give exactly 0.
     """
-    qa, da = surface_points(pred_records, n, dense, seed)
-    qb, db = surface_points(gt_records, n, dense, seed)
-    d = 0.5 * (cKDTree(db).query(qa)[0].mean() + cKDTree(da).query(qb)[0].mean())
-    return 100.0 * scale * float(d)
+    return _chamfer_cm_points(*surface_points(pred_records, n, dense, seed),
+                              *surface_points(gt_records, n, dense, seed), scale)
 
 
 def umeyama(src, dst, with_scale=True):
@@ -134,8 +147,15 @@ def aligned_chamfer_cm(pred, gt, scale=1.0, n=CHAMFER_POINTS, seed=0):
         src.append(corr)
         dst.append(pts)
     s, R, t = umeyama(np.vstack(src), np.vstack(dst))
-    return {key: chamfer_cm(transform_records(pred[key], s, R, t), gt[key], scale, n, seed)
-            for key in ("human", "object") if key in pred and key in gt}
+    out = {}
+    for key in ("human", "object"):
+        if key in pred and key in gt:
+            # the area-uniform sampler commutes with a similarity, so the
+            # aligned prediction's points are its points moved (no resampling)
+            qa, da = surface_points(pred[key], n, CHAMFER_DENSE, seed)
+            qa, da = s * qa @ R.T + t, s * da @ R.T + t
+            out[key] = _chamfer_cm_points(qa, da, *surface_points(gt[key], n, CHAMFER_DENSE, seed), scale)
+    return out
 
 
 def rotation_error_deg(q_pred, q_gt):

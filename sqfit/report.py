@@ -57,7 +57,57 @@ def read_results(folder) -> list:
     return list(recs.values())
 
 
-def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False) -> dict:
+CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes
+
+
+def _score(task):
+    """Metrics of one result against its GT (a worker function)."""
+    result_path, gt_path, n_points = task
+    return metrics.evaluate_sample(json.loads(Path(result_path).read_text()),
+                                   json.loads(Path(gt_path).read_text()), n=n_points)
+
+
+def _scores(tasks, workers):
+    """``evaluate_sample`` rows for ``tasks`` (result path, GT path, points),
+    from the cache in the result's folder when the files are unchanged,
+    else computed (in a process pool when ``workers`` > 1) and cached."""
+    import hashlib
+
+    from .datasets.format import write_json
+
+    keys, rows, todo = [], [None] * len(tasks), []
+    for k, (rp, gp, n) in enumerate(tasks):
+        key = hashlib.sha1(Path(rp).read_bytes() + Path(gp).read_bytes() + str(n).encode()).hexdigest()
+        cache = Path(rp).parent / CACHE / (Path(rp).stem + ".json")
+        keys.append((key, cache))
+        try:
+            c = json.loads(cache.read_text())
+            if c.get("key") == key:
+                rows[k] = c["row"]
+                continue
+        except (OSError, ValueError):
+            pass
+        todo.append(k)
+    if workers > 1 and len(todo) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            done = list(pool.map(_score, [tasks[k] for k in todo], chunksize=4))
+    else:
+        done = [_score(tasks[k]) for k in todo]
+    for k, row in zip(todo, done):
+        rows[k] = row
+        key, cache = keys[k]
+        try:
+            cache.parent.mkdir(exist_ok=True)
+            write_json(cache, {"key": key, "row": row})
+        except OSError:  # a read-only results folder: no cache, same numbers
+            pass
+    return rows
+
+
+def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False, workers=None) -> dict:
     """Score the results in ``folders`` against ``dataset``.  Returns
     ``{label: rows}``; a label is the variant, with the folder name added when
     two folders hold the same variant.  A row has the metrics of
@@ -66,33 +116,38 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, co
     ``common``: keep only the samples that every label has (a result or a
     failure), so that variants run on different subsets compare like with
     like."""
+    import os
+
     ds = Dataset(dataset, split)
     known = set(ds.ids)
-    by_label = {}
-    seen_variants = {}
-    for folder in folders:
-        recs = read_results(folder)
-        for r in recs:
-            seen_variants.setdefault(r["variant"], set()).add(str(folder))
+    records, seen_variants = [], {}
     for folder in folders:
         for r in read_results(folder):
+            seen_variants.setdefault(r["variant"], set()).add(str(folder))
             if r["id"] not in known:
                 log.warning("%s: %s is not in the %s split of %s; skipped", folder, r["id"], split, dataset)
                 continue
-            label = r["variant"] if len(seen_variants[r["variant"]]) == 1 else f"{r['variant']} ({Path(folder).name})"
-            gt = _read_json(r["id"], ds.root / "samples" / r["id"] / "gt.json")
-            d = r["data"]
-            if r["ok"]:
-                row = metrics.evaluate_sample(d, gt, n=n_points)
-                row["message"] = d.get("message", "")
-            else:
-                row = {m: None for m in metrics.METRICS}
-                row.update(id=r["id"], category=gt["category"], message=d.get("message", ""))
-            row["success"] = r["ok"]
-            row["seconds"] = float((d.get("run") or {}).get("seconds", d.get("seconds", 0.0)) or 0.0)
-            row["visible_fraction_object"] = gt.get("scene", {}).get("visible_fraction_object")
-            row["folder"] = str(folder)
-            by_label.setdefault(label, []).append(row)
+            records.append((folder, r))
+    scored = [(folder, r) for folder, r in records if r["ok"]]
+    rows_ok = _scores([(Path(folder) / f"{r['id']}{RESULT}", ds.root / "samples" / r["id"] / "gt.json", n_points)
+                       for folder, r in scored], workers or os.cpu_count() or 1)
+    by_id = {(str(folder), r["id"]): row for (folder, r), row in zip(scored, rows_ok)}
+    by_label = {}
+    for folder, r in records:
+        label = r["variant"] if len(seen_variants[r["variant"]]) == 1 else f"{r['variant']} ({Path(folder).name})"
+        gt = _read_json(r["id"], ds.root / "samples" / r["id"] / "gt.json")
+        d = r["data"]
+        if r["ok"]:
+            row = dict(by_id[(str(folder), r["id"])])
+            row["message"] = d.get("message", "")
+        else:
+            row = {m: None for m in metrics.METRICS}
+            row.update(id=r["id"], category=gt["category"], message=d.get("message", ""))
+        row["success"] = r["ok"]
+        row["seconds"] = float((d.get("run") or {}).get("seconds", d.get("seconds", 0.0)) or 0.0)
+        row["visible_fraction_object"] = gt.get("scene", {}).get("visible_fraction_object")
+        row["folder"] = str(folder)
+        by_label.setdefault(label, []).append(row)
     if common and by_label:
         shared = set.intersection(*({r["id"] for r in rows} for rows in by_label.values()))
         by_label = {k: [r for r in rows if r["id"] in shared] for k, rows in by_label.items()}

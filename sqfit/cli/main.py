@@ -180,7 +180,9 @@ def _cmd_eval(args, parser) -> int:
         Dataset(dataset, args.split)
     except (FileNotFoundError, DatasetError) as exc:
         parser.error(f"--dataset: {exc}")
-    rows = evaluate(args.results, dataset, args.split, common=args.common)
+    if args.workers is not None and args.workers < 1:
+        parser.error("--workers must be >= 1")
+    rows = evaluate(args.results, dataset, args.split, common=args.common, workers=args.workers)
     if not rows:
         parser.error("no results found in " + ", ".join(args.results))
     text = format_report(rows, args.format)
@@ -316,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--format", default="md", choices=("md", "csv", "json"), help="(default: %(default)s)")
     e.add_argument("--output", default=None, help="write the report to this file instead of stdout")
     e.add_argument("--plots", default=None, metavar="DIR", help="write matplotlib plots into DIR")
+    e.add_argument("--workers", type=int, default=None,
+                   help="processes computing the metrics (default: all cores; results are cached in RESULTS/.eval-cache)")
     e.add_argument("--common", action="store_true",
                    help="only the samples every variant has a result or failure for (compare like with like)")
     e.set_defaults(func=_cmd_eval, parser=e)
