@@ -122,6 +122,10 @@ def test_object_only_and_human_only_images(sample):
     assert r.success and r.human is None and r.object is not None
     r = sqfit.fit(sample.image, {"human": sample.masks["human"]}, sample.category, sample.keypoints)
     assert r.success and r.object is None and r.human is not None
+    # keypoints but no human mask (the detector missed the person's mask)
+    r = sqfit.fit(sample.image, {"object": sample.masks["object"]}, sample.category, sample.keypoints)
+    assert r.success, r.message
+    assert r.human is not None and r.object is not None and "human/keypoints" in r.terms
 
 
 def test_variants_switch_terms():

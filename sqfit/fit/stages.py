@@ -198,8 +198,8 @@ def fit_human(h, obs, opts):
         xv, inf = probB.solve(Q.vector(), loB, hiB, opts.ipopt_iterations)
         info["evaluations"] += inf["evaluations"]
         if best is None or inf["cost"] < best[1]["cost"]:
-            best = (Q.updated(xv), inf, yaw)
-    Q, inf, info["yaw_start"] = best
+            best = (Q.updated(xv), inf, yaw, probB.terms(xv))
+    Q, inf, info["yaw_start"], tv = best
     # stage C: with the silhouette, weaker prior
     if dt is not None and w.human_silhouette > 0:
         look = dt_lookup(dt, True)
