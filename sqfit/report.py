@@ -67,7 +67,7 @@ def _score(task):
                                    json.loads(Path(gt_path).read_text()), n=n_points)
 
 
-def _scores(tasks, workers):
+def _scores(tasks, workers, progress=False):
     """``evaluate_sample`` rows for ``tasks`` (result path, GT path, points),
     from the cache in the result's folder when the files are unchanged,
     else computed (in a process pool when ``workers`` > 1) and cached."""
@@ -88,26 +88,36 @@ def _scores(tasks, workers):
         except (OSError, ValueError):
             pass
         todo.append(k)
-    if workers > 1 and len(todo) > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    from tqdm import tqdm
 
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            done = list(pool.map(_score, [tasks[k] for k in todo], chunksize=4))
-    else:
-        done = [_score(tasks[k]) for k in todo]
-    for k, row in zip(todo, done):
+    bar = tqdm(total=len(todo), disable=not progress or not todo, unit="result", desc="sqfit eval")
+
+    def store(k, row):  # cached as soon as computed: an interrupted eval keeps its work
         rows[k] = row
+        bar.update()
         key, cache = keys[k]
         try:
             cache.parent.mkdir(exist_ok=True)
             write_json(cache, {"key": key, "row": row})
         except OSError:  # a read-only results folder: no cache, same numbers
             pass
+
+    if workers > 1 and len(todo) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            for k, row in zip(todo, pool.map(_score, [tasks[k] for k in todo], chunksize=2)):
+                store(k, row)
+    else:
+        for k in todo:
+            store(k, _score(tasks[k]))
+    bar.close()
     return rows
 
 
-def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False, workers=None) -> dict:
+def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False, workers=None,
+             progress=False) -> dict:
     """Score the results in ``folders`` against ``dataset``.  Returns
     ``{label: rows}``; a label is the variant, with the folder name added when
     two folders hold the same variant.  A row has the metrics of
@@ -130,7 +140,7 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, co
             records.append((folder, r))
     scored = [(folder, r) for folder, r in records if r["ok"]]
     rows_ok = _scores([(Path(folder) / f"{r['id']}{RESULT}", ds.root / "samples" / r["id"] / "gt.json", n_points)
-                       for folder, r in scored], workers or os.cpu_count() or 1)
+                       for folder, r in scored], workers or os.cpu_count() or 1, progress)
     by_id = {(str(folder), r["id"]): row for (folder, r), row in zip(scored, rows_ok)}
     by_label = {}
     for folder, r in records:

@@ -182,7 +182,8 @@ def _cmd_eval(args, parser) -> int:
         parser.error(f"--dataset: {exc}")
     if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
-    rows = evaluate(args.results, dataset, args.split, common=args.common, workers=args.workers)
+    rows = evaluate(args.results, dataset, args.split, common=args.common, workers=args.workers,
+                    progress=not args.quiet)
     if not rows:
         parser.error("no results found in " + ", ".join(args.results))
     text = format_report(rows, args.format)
