@@ -78,8 +78,8 @@ def test_clean_fits_recover_the_ground_truth(clean_fits):
     """On clean observations (GT masks, exact keypoints) the body is recovered
     to a few cm in every scene.  The object is recovered (Chamfer under 10 cm,
     rotation within 15 degrees) in most scenes but not all: measured 3 of these
-    5 (microwave 1.1 cm, laptop 3.9 cm, refrigerator 5.4 cm; the drawer and
-    the book are found turned by 65 and 123 degrees), see docs/results.md."""
+    5 (drawer 6.0 cm, microwave 5.8 cm, refrigerator 5.0 cm; the laptop is
+    turned by 24 degrees and the book placed 58 cm off), see docs/results.md."""
     good = 0
     for cat, (s, r, row) in clean_fits.items():
         assert r.success, r.message
