@@ -138,9 +138,7 @@ def fit_sample(root, split, sample_id, variant="full", options=None) -> dict:
         if not finite:  # no NaN reaches a results file
             d = None
         out["result"] = d
-    except DatasetError as exc:
-        out["error"] = {"kind": "input", "message": str(exc)}
-    except ValueError as exc:  # the API rejected the observations (e.g. both masks empty)
+    except ValueError as exc:  # a DatasetError, or the API rejected the observations
         out["error"] = {"kind": "input", "message": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one sample's failure must not end the batch
         out["error"] = {"kind": "exception", "message": f"{type(exc).__name__}: {exc}",

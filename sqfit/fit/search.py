@@ -14,6 +14,7 @@ few over all of ``z``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import nlopt
@@ -103,8 +104,22 @@ class ObjectSearch:
 
     def image_loss(self, z):
         """The image part of the loss (silhouette, coverage, parts), no priors."""
-        terms, _ = self.loss_terms(z)
-        return terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
+        return self._image_part(self.loss_terms(z)[0])
+
+    def _image_part(self, values):
+        return values["silhouette"] + self.w_cov * values["coverage"] + self.w_parts * values.get("parts", 0.0)
+
+    @functools.cached_property
+    def mask_geometry(self):
+        """``(centroid (u, v), ray through it, area)`` of the object mask; the
+        area counts human pixels near the mask at half weight (they may hide
+        object)."""
+        ys, xs = np.nonzero(self.obj)
+        c = np.array([xs.mean(), ys.mean()])
+        y0, y1, x0, x1 = ys.min(), ys.max(), xs.min(), xs.max()
+        my, mx = int(0.2 * (y1 - y0 + 1)), int(0.2 * (x1 - x0 + 1))
+        hidden = np.count_nonzero(self.hum[max(y0 - my, 0): y1 + my + 1, max(x0 - mx, 0): x1 + mx + 1])
+        return c, self.cam.rays(c[None])[0], float(self.obj.sum() + 0.5 * hidden)
 
     def initial_z(self, R, t):
         z = np.zeros(9 + len(self.leaves))
@@ -145,17 +160,16 @@ class ObjectSearch:
             out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
         if self.contact_prior is not None:
             wrists, _ = self.contact_prior
-            r = terms.contact_residuals(list(map(tuple, wrists)), raw)[0]
-            out["contact"] = float(r / 0.3) ** 2  # in [0, 1)
+            r = terms.contact_residuals(wrists, raw)[0]
+            out["contact"] = float(r / terms.CONTACT_SIGMA_M) ** 2  # in [0, 1)
         return out, lab
 
     def loss(self, z):
-        terms, _ = self.loss_terms(z)
-        v = (terms["silhouette"] + self.w_cov * terms["coverage"] + self.w_parts * terms.get("parts", 0.0)
-             + self.w_scale * terms["scale"]
-             + (self.front_prior[2] * terms["front"] if self.front_prior is not None else 0.0)
-             + (self.floor_prior[4] * terms["floor"] if self.floor_prior is not None else 0.0)
-             + (self.contact_prior[1] * terms["contact"] if self.contact_prior is not None else 0.0))
+        values, _ = self.loss_terms(z)
+        v = (self._image_part(values) + self.w_scale * values["scale"]
+             + (self.front_prior[2] * values["front"] if self.front_prior is not None else 0.0)
+             + (self.floor_prior[4] * values["floor"] if self.floor_prior is not None else 0.0)
+             + (self.contact_prior[1] * values["contact"] if self.contact_prior is not None else 0.0))
         self.evals += 1
         if v < self.best[0]:
             self.best = (v, np.array(z, float))
@@ -214,19 +228,12 @@ def rotation_hypotheses(n_yaw, elevations_deg, up_tilts_deg=(0.0,)):
     return out
 
 
-def initial_translation(search, R, camera):
+def initial_translation(search, R):
     """Translation placing the hypothesis on the object mask's centroid ray at
     the depth whose silhouette area matches the mask's (occluded pixels
     counted at half weight)."""
-    ys, xs = np.nonzero(search.obj)
-    cu, cv = xs.mean(), ys.mean()
-    ray = camera.rays(np.array([[cu, cv]]))[0]
+    _, ray, area = search.mask_geometry
     z_ref = 3.0
     lab = search.render(search.initial_z(R, ray * z_ref))
     a_ref = max(np.count_nonzero(lab), 1)
-    y0, y1, x0, x1 = ys.min(), ys.max(), xs.min(), xs.max()
-    my, mx = int(0.2 * (y1 - y0 + 1)), int(0.2 * (x1 - x0 + 1))
-    hidden = np.count_nonzero(search.hum[max(y0 - my, 0): y1 + my + 1, max(x0 - mx, 0): x1 + mx + 1])
-    area = search.obj.sum() + 0.5 * hidden
-    z = z_ref * math.sqrt(a_ref / max(area, 1))
-    return ray * z
+    return ray * (z_ref * math.sqrt(a_ref / max(area, 1)))

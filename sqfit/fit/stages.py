@@ -280,17 +280,16 @@ def fit_object(t, obs, opts, rng, human_params=None):
                               float(np.abs(t.root.matrix @ t.root.size)[1]), opts.weights.floor)
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
-    starts = []
+    hand_starts = []
     if search.contact_prior is not None:
         # a held object is at the depth of the hand: start there too
-        ys, xs = np.nonzero(obs.masks["object"])
-        ray = obs.camera.rays(np.array([[xs.mean(), ys.mean()]]))[0]
+        c, ray, _ = search.mask_geometry
         wr = search.contact_prior[0]
-        near = wr[np.argmin(np.linalg.norm(obs.camera.project(wr) - [xs.mean(), ys.mean()], axis=1))]
-        starts.append(ray * (near[2] / ray[2]))
+        near = wr[np.argmin(np.linalg.norm(obs.camera.project(wr) - c, axis=1))]
+        hand_starts.append(ray * (near[2] / ray[2]))
     for R in rotation_hypotheses(opts.yaw_hypotheses, opts.elevation_hypotheses):
-        for t0_ in [initial_translation(search, R, obs.camera), *starts]:
-            z = search.initial_z(R, t0_)
+        for start in [initial_translation(search, R), *hand_starts]:
+            z = search.initial_z(R, start)
             hyps.append((search.loss(z), z))
     hyps.sort(key=lambda a: a[0])
     n_leaves = len(t.leaves)

@@ -142,7 +142,11 @@ def interpenetration_residuals(samples, raw_other):
     return res
 
 
-def contact_residuals(points, raw, sigma=0.3, tau=0.03):
+#: Scale (metres) of the contact term's Geman-McClure residual.
+CONTACT_SIGMA_M = 0.3
+
+
+def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, tau=0.03):
     """Contact: the soft-minimum distance (metres) from the nearest of
     ``points`` (the wrists) to the surface of the nearest primitive of
     ``raw`` ``{name: (size, eps, t, R)}``, as one Geman-McClure residual
