@@ -125,6 +125,24 @@ def outside_distance(mask):
     return cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
 
 
+def contour_points(mask, occluder=None, n=32, margin=3):
+    """Up to ``n`` points (x, y) spread evenly along the outer contour of
+    ``mask``, leaving out those within ``margin`` pixels of ``occluder``
+    (there the contour may be the occluder's edge, not the mask's own)."""
+    import cv2
+
+    cs, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return np.zeros((0, 2))
+    pts = np.vstack([c[:, 0, :] for c in cs]).astype(float)
+    if occluder is not None and np.any(occluder):
+        near = cv2.dilate(np.asarray(occluder, np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8)).astype(bool)
+        pts = pts[~near[pts[:, 1].astype(int), pts[:, 0].astype(int)]]
+    if len(pts) > n:
+        pts = pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+    return pts
+
+
 def image_edges(image):
     """Edge strength in [0, 1] (H, W): Sobel gradient magnitude of the
     lightly smoothed grey image, the cue for seams between parts."""

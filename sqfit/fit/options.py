@@ -15,6 +15,8 @@ class Weights:
     keypoints: float = 1.0  # human 2D keypoints, Geman-McClure, per pixel at 256 px
     keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
+    silhouette_sigma_px: float = 4.0  # Geman-McClure scale of the silhouette distances at 256 px
+    human_coverage: float = 0.05  # human mask contour points away from the model, per pixel at 256 px
     human_pose_prior: float = 2.0  # joint angles toward the relaxed pose, per radian
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 1.0  # object mask not covered (search loss only)
@@ -23,8 +25,10 @@ class Weights:
     scale_prior: float = 4.0  # (log scale)^2 toward the template's real-world size
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
-    contact: float = 0.5  # object search: a wrist near the object's surface (contact categories), in [0, 1)
+    contact: float = 0.5  # object search: a wrist near the object's surface (contact categories), in [0, 1),
+    # and the reach term with it, per (0.2 m beyond 0.5 m from both wrists)^2
     contact_joint: float = 500.0  # joint stage: the same, metres^2 (Geman-McClure, scale 0.3 m)
+    reach_joint: float = 50.0  # joint stage: contact categories, per (0.2 m beyond 0.5 m from both wrists)^2
     floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
 
 

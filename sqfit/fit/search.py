@@ -160,8 +160,10 @@ class ObjectSearch:
             out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
         if self.contact_prior is not None:
             wrists, _ = self.contact_prior
-            r = terms.contact_residuals(wrists, raw)[0]
+            d = terms.contact_distance(wrists, raw)
+            r = terms.contact_residuals(wrists, raw, distance=d)[0]
             out["contact"] = float(r / terms.CONTACT_SIGMA_M) ** 2  # in [0, 1)
+            out["reach"] = float(terms.reach_residuals(wrists, raw, distance=d)[0]) ** 2
         return out, lab
 
     def loss(self, z):
@@ -169,7 +171,7 @@ class ObjectSearch:
         v = (self._image_part(values) + self.w_scale * values["scale"]
              + (self.front_prior[2] * values["front"] if self.front_prior is not None else 0.0)
              + (self.floor_prior[4] * values["floor"] if self.floor_prior is not None else 0.0)
-             + (self.contact_prior[1] * values["contact"] if self.contact_prior is not None else 0.0))
+             + (self.contact_prior[1] * (values["contact"] + values["reach"]) if self.contact_prior is not None else 0.0))
         self.evals += 1
         if v < self.best[0]:
             self.best = (v, np.array(z, float))

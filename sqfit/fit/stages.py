@@ -23,11 +23,9 @@ from functools import lru_cache
 from importlib import resources
 
 import casadi as ca
-import cv2
 import numpy as np
 
 from .. import observe
-from ..geometry.camera import project_xy
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..layout import yaw as yaw_matrix
 from ..templates.human import COCO17
@@ -203,11 +201,23 @@ def fit_human(h, obs, opts):
     # stage C: with the silhouette, weaker prior
     if dt is not None and w.human_silhouette > 0:
         look = dt_lookup(dt, True)
-        Q, inf, tv = solve(Q, lambda m, v: {"keypoints": (w.keypoints, kp_block(m, v)),
-                                            "pose_prior": (w.human_pose_prior, prior_block(v)),
-                                            "human_silhouette": (w.human_silhouette,
-                                                                 terms.silhouette_residuals(terms.primitive_samples(m.raw), K, look))},
-                           opts.ipopt_iterations)
+        # the silhouette alone would favour a person too small for the mask
+        # (every sample inside it): the coverage of the mask's contour
+        # (away from the object, which may hide the person) balances it
+        contour = observe.contour_points(mask, obs.masks.get("object"))
+
+        def blocks_c(m, v):
+            out = {"keypoints": (w.keypoints, kp_block(m, v)),
+                   "pose_prior": (w.human_pose_prior, prior_block(v)),
+                   "human_silhouette": (w.human_silhouette,
+                                        terms.silhouette_residuals(terms.primitive_samples(m.raw), K, look,
+                                                                  w.silhouette_sigma_px))}
+            if len(contour) and w.human_coverage > 0:
+                out["human_coverage"] = (w.human_coverage, [r * px for r in terms.coverage_residuals(
+                    contour, terms.primitive_samples(m.raw, coarse=True), K)])
+            return out
+
+        Q, inf, tv = solve(Q, blocks_c, opts.ipopt_iterations)
     for p in list(Q):
         Q.set(p.name, vary=h.parameters()[p.name].vary)
     check_depth(Q, "human")
@@ -325,36 +335,6 @@ def fit_object(t, obs, opts, rng, human_params=None):
 
 # --------------------------------------------------------------------------
 # joint
-def _contour_points(mask, hum, n=32, margin=3):
-    m = mask.astype(np.uint8)
-    cs, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not cs:
-        return np.zeros((0, 2))
-    pts = np.vstack([c[:, 0, :] for c in cs]).astype(float)
-    if hum is not None and hum.any():
-        near = cv2.dilate(hum.astype(np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8)).astype(bool)
-        pts = pts[~near[pts[:, 1].astype(int), pts[:, 0].astype(int)]]
-    if len(pts) > n:
-        pts = pts[np.linspace(0, len(pts) - 1, n).astype(int)]
-    return pts
-
-
-def _coverage_residuals(contour, samples, K, tau=2.0):
-    """Soft distance (pixels) from each observed contour point to the nearest
-    projected model sample."""
-    us, vs = [], []
-    for x, y, z in samples:
-        u, v = project_xy(K, x, y, z)
-        us.append(u)
-        vs.append(v)
-    U, V = ca.vertcat(*us), ca.vertcat(*vs)
-    res = []
-    for px, py in contour:
-        d = ca.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
-        res.append(-tau * ca.log(ca.sum1(ca.exp(-d / tau)) + 1e-30))
-    return res
-
-
 def fit_joint(h, ph, t, po, obs, opts, search):
     """Refine object pose, size and joints together with the human's root."""
     t0 = time.perf_counter()
@@ -364,7 +344,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     allowed = obs.masks["object"] | (hum if hum is not None else False)
     px = 1.0 / obs.scale
     look = dt_lookup(observe.outside_distance(allowed) * px, True)
-    contour = _contour_points(obs.masks["object"], hum)
+    contour = observe.contour_points(obs.masks["object"], hum)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
     if not opts.rigid:
         obj_free |= {f"{p.name}.q" for p in t.leaves}
@@ -384,7 +364,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     samples_o = terms.primitive_samples(raw_o)
     blocks = {"object_silhouette": (w.object_silhouette, terms.silhouette_residuals(samples_o, K, look))}
     if len(contour):
-        blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in _coverage_residuals(contour, samples_o, K)])
+        blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in terms.coverage_residuals(contour, samples_o, K)])
     labels = search.part_labels if search is not None else None
     if labels is not None and w.parts > 0 and opts.use_parts:
         pres = []
@@ -419,8 +399,10 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
             blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
             if stats.get("contact") and w.contact_joint > 0:
-                blocks["contact"] = (w.contact_joint, terms.contact_residuals(
-                    [kp3[i] for i in WRISTS], raw_o))
+                wr = [kp3[i] for i in WRISTS]
+                d = terms.contact_distance(wr, raw_o)
+                blocks["contact"] = (w.contact_joint, terms.contact_residuals(wr, raw_o, distance=d))
+                blocks["reach"] = (w.reach_joint, terms.reach_residuals(wr, raw_o, distance=d))
         if w.interpenetration > 0:
             samples_h = terms.primitive_samples(mh.raw, coarse=True)
             blocks["interpenetration"] = (w.interpenetration,

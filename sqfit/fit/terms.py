@@ -74,16 +74,48 @@ def keypoint_residuals(points3d, K, observed, sigma):
     return res
 
 
-def silhouette_residuals(samples, K, lookup):
+def silhouette_residuals(samples, K, lookup, sigma=None):
     """Distance (pixels) outside the allowed region of each projected sample.
 
     ``lookup(u, v)`` interpolates an outside-distance map (0 inside the
-    region): numpy or CasADi, the same formula.
+    region): numpy or CasADi, the same formula.  With ``sigma`` each distance
+    ``d`` becomes the Geman-McClure residual ``sigma * d / sqrt(sigma^2 +
+    d^2)``: a sample a few pixels out costs as before, one far outside (where
+    the mask lost a chunk of the body) costs at most ``sigma^2`` and no longer
+    drags the model off its keypoints.
     """
     res = []
     for x, y, z in samples:
         u, v = project_xy(K, x, y, z)
         res += _flat([lookup(u, v)])
+    if sigma is None:
+        return res
+    ops = ops_for(*res[:1])
+    return [sigma * d / ops.sqrt(sigma**2 + d * d) for d in res]
+
+
+def coverage_residuals(contour, samples, K, tau=2.0):
+    """Coverage, the other side of the silhouette: for each observed contour
+    point (x, y) the soft-minimum distance (pixels), ``-tau log sum
+    exp(-d / tau)``, to the projected model samples.  A model too small or
+    too far for its mask leaves contour points uncovered."""
+    us, vs = [], []
+    for x, y, z in samples:
+        u, v = project_xy(K, x, y, z)
+        us += _flat([u])
+        vs += _flat([v])
+    symbolic = is_symbolic(*us)
+    ops = ops_for(*us[:1])
+    if symbolic:
+        import casadi as ca
+
+        U, V = ca.vertcat(*us), ca.vertcat(*vs)
+    else:
+        U, V = np.asarray(us, float), np.asarray(vs, float)
+    res = []
+    for px, py in contour:
+        d = ops.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
+        res.append(-tau * ops.log(ops.total(ops.exp(-d / tau)) + 1e-30))
     return res
 
 
@@ -144,18 +176,21 @@ def interpenetration_residuals(samples, raw_other):
 
 #: Scale (metres) of the contact term's Geman-McClure residual.
 CONTACT_SIGMA_M = 0.3
+#: Reach: farther than this (metres) from both wrists, an object in a contact
+#: category is out of the person's reach and the reach term grows ...
+REACH_M = 0.25
+#: ... by one unit of residual per this many metres.
+REACH_SCALE_M = 0.2
 
 
-def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, tau=0.03):
-    """Contact: the soft-minimum distance (metres) from the nearest of
-    ``points`` (the wrists) to the surface of the nearest primitive of
-    ``raw`` ``{name: (size, eps, t, R)}``, as one Geman-McClure residual
-    ``sigma * d / sqrt(sigma^2 + d^2)``: quadratic for a hand near the object,
-    bounded by ``sigma^2`` for a scene where nobody touches it.  The distance
-    to a primitive is its EMS radial distance (along the ray through its
-    centre, from the superquadric's own implicit function); the soft minimum
-    ``-tau log sum exp(-d / tau)`` keeps the term smooth for CasADi (it is at
-    most 14 m, so an object far from both hands cannot overflow)."""
+def contact_distance(points, raw, tau=0.03):
+    """The soft-minimum distance (metres) from the nearest of ``points`` (the
+    wrists) to the surface of the nearest primitive of ``raw`` ``{name: (size,
+    eps, t, R)}``.  The distance to a primitive is its EMS radial distance
+    (along the ray through its centre, from the superquadric's own implicit
+    function); the soft minimum ``-tau log sum exp(-d / tau)`` keeps it smooth
+    for CasADi (it is at most 14 m, so an object far from both hands cannot
+    overflow)."""
     symbolic = any(is_symbolic(*p) for p in points)
     # numbers: all points at once per primitive; CasADi: one point at a time
     groups = [list(p) for p in points] if symbolic else [np.asarray(points, float)]
@@ -167,8 +202,29 @@ def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, tau=0.03):
             e = ops.total(ops.exp(-d / tau))
             acc = e if acc is None else acc + e
     ops = ops_for(acc)
-    d = -tau * ops.log(acc + 1e-200)
+    return -tau * ops.log(acc + 1e-200)
+
+
+def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, distance=None):
+    """Contact: the :func:`contact_distance` ``d`` of the wrists ``points`` to
+    the object ``raw`` as one Geman-McClure residual ``sigma * d /
+    sqrt(sigma^2 + d^2)``: quadratic for a hand near the object, bounded by
+    ``sigma^2`` for a scene where nobody touches it.  ``distance`` passes
+    ``d`` when it is already computed."""
+    d = contact_distance(points, raw) if distance is None else distance
+    ops = ops_for(d)
     return [sigma * d / ops.sqrt(sigma**2 + d**2)]
+
+
+def reach_residuals(points, raw, reach=REACH_M, scale=REACH_SCALE_M, distance=None):
+    """Reach: ``max(0, d - reach) / scale`` for the :func:`contact_distance`
+    ``d``.  Where the contact term is bounded (it tolerates a scene with no
+    touch), this one is not: an object of a contact category placed metres
+    from both hands (a small mask read as a large object far away) pays for
+    every metre."""
+    d = contact_distance(points, raw) if distance is None else distance
+    ops = ops_for(d)
+    return [ops.maximum(d - reach, 0.0) / scale]
 
 
 def object_part_centres(template, values):
