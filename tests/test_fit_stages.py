@@ -138,3 +138,29 @@ def test_iuv_proxy_alone_recovers_joint_values():
     joint back: the median error is halved from 23 degrees."""
     errs = _part_term_errors(use_proxy=True)
     assert np.median(errs) < 11.5 and np.mean(errs < 23.0 - 1.0) > 0.5
+
+
+def test_built_problems_are_reused_across_images_with_the_same_result():
+    """The stage problems are built once and bound to each image's inputs: a
+    fit with problems built for an earlier image equals a fit that builds
+    its own."""
+    from sqfit.fit.problem import PROBLEMS
+
+    def inputs(idx):
+        s = make_scene("laptop", idx, 77, 160)
+        return (s.image, {"human": s.masks["human"], "object": s.masks["object"]}, "laptop", s.keypoints, s.camera)
+
+    first, second = inputs(1), inputs(2)
+    PROBLEMS.clear()
+    cold = sqfit.fit(*second)
+    built = PROBLEMS.misses
+    assert built >= 3 and PROBLEMS.hits == 0  # human stages A, B, C and the joint stage
+    PROBLEMS.clear()
+    sqfit.fit(*first)
+    misses = PROBLEMS.misses
+    warm = sqfit.fit(*second)
+    assert PROBLEMS.misses == misses and PROBLEMS.hits >= built  # nothing built for the second image
+    a, b = cold.to_dict(), warm.to_dict()
+    for model in ("human", "object"):
+        assert a[model]["parameters"].keys() == b[model]["parameters"].keys()
+        assert np.allclose(list(a[model]["parameters"].values()), list(b[model]["parameters"].values()), atol=1e-9)

@@ -8,7 +8,7 @@ import pytest
 import sqfit
 from sqfit import Camera
 from sqfit.fit import terms
-from sqfit.fit.problem import LeastSquares, dt_lookup
+from sqfit.fit.problem import Inputs, LeastSquares, bilinear, dt_lookup
 from sqfit.observe import outside_distance
 from sqfit.render import render
 
@@ -23,7 +23,7 @@ def human():
     return h, P
 
 
-def solve_translation(template, P, blocks_fn, start_offset):
+def solve_translation(template, P, blocks_fn, start_offset, maps=None):
     Q = P.copy()
     for p in list(Q):
         Q.set(p.name, vary=p.name in ("tx", "ty", "tz"))
@@ -31,7 +31,11 @@ def solve_translation(template, P, blocks_fn, start_offset):
         Q.set(f"t{ax}", Q[f"t{ax}"].value + d)
     x = ca.SX.sym("x", 3)
     m = template.pose(Q, x)
-    prob = LeastSquares(x, blocks_fn(m, Q.values(x)))
+    if maps is None:
+        prob = LeastSquares(x, blocks_fn(m, Q.values(x)))
+    else:  # the terms read image maps through the problem's inputs
+        inputs = Inputs()
+        prob = LeastSquares(x, blocks_fn(m, Q.values(x), inputs), inputs).bind(maps=maps)
     lo, hi = Q.bounds()
     xv, info = prob.solve(Q.vector(), lo, hi, 100)
     return xv, prob
@@ -61,15 +65,14 @@ def test_silhouette_term_recovers_a_translation(human):
     m = h.pose(P)
     mask = render({"human": m}, cam).instance == 1
     dt = outside_distance(mask)
-    r_true = terms.silhouette_residuals(terms.primitive_samples(m.raw), cam.K, dt_lookup(dt, False))
+    r_true = terms.silhouette_residuals(terms.primitive_samples(m.raw), cam.K, dt_lookup(dt))
     assert np.mean(r_true) < 0.3  # samples inside the silhouette (up to interpolation at its edge)
     P2 = P.copy()
     P2.set("tx", P["tx"].value + 0.2)
-    r_off = terms.silhouette_residuals(terms.primitive_samples(h.pose(P2).raw), cam.K, dt_lookup(dt, False))
+    r_off = terms.silhouette_residuals(terms.primitive_samples(h.pose(P2).raw), cam.K, dt_lookup(dt))
     assert np.mean(r_off) > 5 * max(np.mean(r_true), 0.1)
-    look = dt_lookup(dt, True)
-    xv, _ = solve_translation(h, P, lambda mm, v: {"sil": (1.0, terms.silhouette_residuals(
-        terms.primitive_samples(mm.raw), cam.K, look))}, (0.08, 0.05, 0.0))
+    xv, _ = solve_translation(h, P, lambda mm, v, inp: {"sil": (1.0, terms.silhouette_residuals(
+        terms.primitive_samples(mm.raw), cam.K, inp.map("dt")))}, (0.08, 0.05, 0.0), maps={"dt": dt})
     assert abs(xv[0] - P["tx"].value) < 0.02 and abs(xv[1] - P["ty"].value) < 0.02
 
 
@@ -144,3 +147,147 @@ def test_contact_term_pulls_a_held_object_to_the_hand():
 
     # from 25 cm away to touching, up to the soft minimum's bias (tau log 2 = 2 cm)
     assert gap(np.array([0.0, 0.0, 2.75])) > 0.2 and abs(gap(tv)) < 0.025
+
+
+def test_bilinear_lookup_and_its_derivatives():
+    from scipy.ndimage import map_coordinates
+
+    rng = np.random.default_rng(0)
+    img = rng.random((20, 30))
+    u, v = rng.uniform(-2, 31, 200), rng.uniform(-2, 21, 200)
+    val, du, dv = bilinear(img, u, v)
+    ref = map_coordinates(img, [np.clip(v, 0, 19), np.clip(u, 0, 29)], order=1, mode="nearest")
+    assert np.allclose(val, ref)
+    # derivatives against central differences, away from pixel boundaries and the border
+    inside = (u > 0.5) & (u < 28.5) & (v > 0.5) & (v < 18.5) & (np.abs(u - np.round(u)) > 0.01) \
+        & (np.abs(v - np.round(v)) > 0.01)
+    h = 1e-4
+    fd_u = (bilinear(img, u + h, v)[0] - bilinear(img, u - h, v)[0]) / (2 * h)
+    fd_v = (bilinear(img, u, v + h)[0] - bilinear(img, u, v - h)[0]) / (2 * h)
+    assert np.allclose(du[inside], fd_u[inside], atol=1e-6) and np.allclose(dv[inside], fd_v[inside], atol=1e-6)
+    assert np.all(du[(u < 0) | (u > 29)] == 0)  # clamped: flat outside
+
+
+def test_a_problem_with_map_inputs_has_the_exact_jacobian(human):
+    """The linearised lookup gives the bilinear map's value and derivative
+    at every point: residuals match the numpy term and the Jacobian matches
+    finite differences of the residuals."""
+    h, P = human
+    cam = Camera.default(128, 128)
+    dt = outside_distance(render({"human": h.pose(P)}, cam).instance == 1)
+    Q = P.copy()
+    for p in list(Q):
+        Q.set(p.name, vary=p.name in ("tx", "ty", "tz", "left_upper_arm.rz"))
+    x = ca.SX.sym("x", len(Q.vector()))
+    inputs = Inputs()
+    res = terms.silhouette_residuals(terms.primitive_samples(h.pose(Q, x).raw), cam.K, inputs.map("dt"), 3.0)
+    prob = LeastSquares(x, {"sil": (1.0, res)}, inputs).bind(maps={"dt": dt})
+    x0 = Q.vector() + np.array([0.07, -0.04, 0.1, 0.2])
+    Q0 = Q.updated(x0)
+    r_np = terms.silhouette_residuals(terms.primitive_samples(h.pose(Q0).raw), cam.K, dt_lookup(dt), 3.0)
+    assert np.allclose(prob.residuals(x0), r_np, atol=1e-9)
+    J = prob.jacobian(x0)
+    eps = 1e-6
+    for k in range(len(x0)):
+        d = np.zeros_like(x0)
+        d[k] = eps
+        fd = (prob.residuals(x0 + d) - prob.residuals(x0 - d)) / (2 * eps)
+        assert np.allclose(J[:, k], fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
+    with pytest.raises(RuntimeError, match="bind"):
+        LeastSquares(x, {"sil": (1.0, res)}, inputs).residuals(x0)
+    with pytest.raises(ValueError, match="maps missing"):
+        LeastSquares(x, {"sil": (1.0, res)}, inputs).bind()
+
+
+def test_one_built_problem_serves_any_observations(human):
+    """Keypoints as inputs: the same built problem, bound to two sets of
+    detections, gives the residuals of the numeric term for each (missing
+    keypoints cost nothing)."""
+    h, P = human
+    cam = Camera.default(256, 256)
+    x = ca.SX.sym("x", len(P.vector()))
+    inputs = Inputs()
+    kp_in = inputs.array("kp", (17, 3))
+    sig = inputs.array("sigma", (1,))[0]
+    prob = LeastSquares(x, {"kp": (1.0, terms.keypoint_residuals(
+        terms.human_keypoints_3d(h, P.values(x)), cam.K, kp_in, sig))}, inputs)
+    kp3 = terms.human_keypoints_3d(h, P.values())
+    rng = np.random.default_rng(3)
+    for trial in range(2):
+        obs = np.c_[cam.project(np.asarray(kp3, float)) + rng.normal(0, 4, (17, 2)), rng.uniform(0.2, 1, 17)]
+        obs[rng.integers(17), 2] = 0.0
+        sigma = 8.0 + 4 * trial
+        r = prob.bind(kp=obs, sigma=[sigma]).residuals(P.vector())
+        ref = terms.keypoint_residuals(kp3, cam.K, obs, sigma)
+        assert np.allclose(np.sort(np.abs(r))[1:], np.sort(np.abs(ref)), atol=1e-9)  # one zero row: the missing one
+        assert np.isclose(np.sum(r ** 2), np.sum(np.square(ref)))
+    with pytest.raises(ValueError, match="inputs missing"):
+        prob.bind(kp=obs)
+
+
+def test_robust_silhouette_is_bounded_by_its_scale():
+    dt = np.tile(np.arange(50, dtype=float), (10, 1))  # distance grows to the right
+    samples = [(np.array([0.0, 0.5, 2.0]), np.zeros(3), np.full(3, 3.0))]
+    K = Camera.default(50, 10).K
+    plain = np.asarray(terms.silhouette_residuals(samples, K, dt_lookup(dt)))
+    robust = np.asarray(terms.silhouette_residuals(samples, K, dt_lookup(dt), 4.0))
+    assert np.all(np.diff(plain) > 0) and plain.max() > 20
+    assert np.all(robust <= 4.0) and np.all(np.diff(robust) > 0)
+    assert robust[0] == pytest.approx(plain[0] * 4 / np.sqrt(16 + plain[0] ** 2))
+
+
+def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
+    """Contour points of the mask with model samples around them cost
+    nothing; a model too small (too far) for its mask leaves them uncovered.
+    With a chunk of the mask lost, the robust silhouette and the coverage
+    together bring a start 0.8 m too far back to the person."""
+    from sqfit.observe import contour_points
+
+    h, P = human
+    cam = Camera.default(256, 256)
+    mask = render({"human": h.pose(P)}, cam).instance == 1
+    contour = contour_points(mask, n=32)
+    assert len(contour) == 32
+    far = P.copy()
+    far.set("tz", P["tz"].value + 1.0)
+    cov = [np.sum(np.square(terms.coverage_residuals(contour, terms.primitive_samples(h.pose(Q).raw), cam.K)))
+           for Q in (P, far)]
+    assert np.sqrt(cov[0] / 32) < 1.0  # covered to within a pixel (rms) at the truth
+    assert cov[1] > 20 * cov[0]
+    valid = np.r_[np.ones(16), np.zeros(16)]
+    half = terms.coverage_residuals(contour, terms.primitive_samples(h.pose(far).raw), cam.K, valid=valid)
+    assert np.all(np.asarray(half[16:]) == 0) and np.sum(np.square(half[:16])) > 0
+    # a segmentation that lost the top third of the person
+    ys = np.nonzero(mask)[0]
+    cut = mask.copy()
+    cut[: int(ys.min() + 0.33 * np.ptp(ys))] = False
+    contour = contour_points(cut, n=32)
+
+    def blocks(coverage):
+        def fn(mm, v, inp):
+            s = terms.primitive_samples(mm.raw)
+            out = {"sil": (1.0, terms.silhouette_residuals(s, cam.K, inp.map("dt"), 4.0))}
+            if coverage:
+                out["cov"] = (1.0, terms.coverage_residuals(contour, s, cam.K))
+            return out
+        return fn
+
+    alone, _ = solve_translation(h, P, blocks(False), (0.0, 0.0, 0.8), maps={"dt": outside_distance(cut)})
+    both, _ = solve_translation(h, P, blocks(True), (0.0, 0.0, 0.8), maps={"dt": outside_distance(cut)})
+    assert alone[2] - P["tz"].value > 2.0  # nothing stops the silhouette alone from shrinking the person away
+    # with coverage it comes back; the third of the contour that was lost
+    # leaves it somewhat too far (measured 0.17 m)
+    assert abs(both[2] - P["tz"].value) < 0.25
+
+
+def test_reach_term_is_zero_within_reach_and_unbounded_beyond():
+    box = sqfit.Superquadric([0.1, 0.15, 0.03], [0.2, 0.2], [0.0, 0.0, 2.5])
+    raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
+    near = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 0.2)], raw)[0]  # 20 cm from the face
+    assert near == 0.0
+    r1 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 1.25)], raw)[0]  # 1.25 m: 1 m beyond reach
+    r2 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 2.25)], raw)[0]
+    assert r1 == pytest.approx(1.0 / terms.REACH_SCALE_M, rel=0.02)
+    assert r2 == pytest.approx(2.0 / terms.REACH_SCALE_M, rel=0.02)
+    # the nearer wrist counts
+    assert terms.reach_residuals([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw)[0] == 0.0

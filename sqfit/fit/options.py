@@ -15,8 +15,8 @@ class Weights:
     keypoints: float = 1.0  # human 2D keypoints, Geman-McClure, per pixel at 256 px
     keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
-    silhouette_sigma_px: float = 4.0  # Geman-McClure scale of the silhouette distances at 256 px
-    human_coverage: float = 0.05  # human mask contour points away from the model, per pixel at 256 px
+    silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the silhouette distances at 256 px
+    human_coverage: float = 0.2  # human mask contour points away from the model, per pixel at 256 px
     human_pose_prior: float = 2.0  # joint angles toward the relaxed pose, per radian
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 1.0  # object mask not covered (search loss only)

@@ -1,11 +1,29 @@
 """CasADi least-squares problems: residual blocks built from the terms on a
 symbolic parameter vector, solved with exact CasADi Jacobians by a bounded
-trust-region Gauss-Newton method (scipy's ``least_squares``, method "trf")."""
+trust-region Gauss-Newton method (scipy's ``least_squares``, method "trf").
+
+Building a problem (the symbolic graph and its Jacobian) costs more than
+solving it, so a problem is built once per structure (template, free
+parameters, terms in use) and reused from image to image.  What changes from
+one image to the next enters as :class:`Inputs`:
+
+- numbers (keypoints, contour points, the camera, the floor, parameter values
+  held fixed) are CasADi parameters of the compiled functions;
+- image maps (the masks' distance transforms) are looked up outside CasADi.
+  A lookup in the graph is the linearisation ``d0 + du (u - u0) + dv (v -
+  v0)`` whose five coefficients are parameters, filled before every
+  evaluation at ``x`` from the bilinear interpolation of the map at the
+  current projections ``(u0, v0)``.  At ``x`` its value and its derivative
+  are exactly the bilinear map's, so the Jacobian is exact and the map
+  never enters the graph.
+"""
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
+from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
@@ -14,14 +32,98 @@ from scipy.optimize import least_squares
 log = logging.getLogger(__name__)
 
 
+def bilinear(img, u, v):
+    """Bilinear interpolation of ``img`` (H, W) at pixel coordinates ``(u,
+    v)`` (x right, y down, clamped at the border) and its derivatives:
+    returns ``(value, d/du, d/dv)``, arrays shaped like ``u``."""
+    img = np.asarray(img, float)
+    H, W = img.shape
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    uc, vc = np.clip(u, 0, W - 1), np.clip(v, 0, H - 1)
+    i = np.minimum(np.floor(uc).astype(int), W - 2)
+    j = np.minimum(np.floor(vc).astype(int), H - 2)
+    fx, fy = uc - i, vc - j
+    a, b = img[j, i], img[j, i + 1]
+    c, d = img[j + 1, i], img[j + 1, i + 1]
+    val = a * (1 - fx) * (1 - fy) + b * fx * (1 - fy) + c * (1 - fx) * fy + d * fx * fy
+    du = ((b - a) * (1 - fy) + (d - c) * fy) * ((u >= 0) & (u <= W - 1))
+    dv = ((c - a) * (1 - fx) + (d - b) * fx) * ((v >= 0) & (v <= H - 1))
+    return val, du, dv
+
+
+def dt_lookup(dt):
+    """A numpy lookup ``(u, v) -> values`` of an (H, W) map, the
+    :func:`bilinear` interpolation (for reporting and tests; inside a
+    problem, maps enter through :meth:`Inputs.map`)."""
+
+    def lookup(u, v):
+        return bilinear(dt, u, v)[0]
+
+    return lookup
+
+
+class Inputs:
+    """The per-image inputs of a problem, declared while it is built and
+    given values with :meth:`LeastSquares.bind`."""
+
+    def __init__(self):
+        self.arrays = OrderedDict()  # name -> (SX symbol, shape)
+        self.lookups = []  # (map name, U, V, (u0, v0, d0, du, dv) symbols)
+
+    def array(self, name, shape):
+        """A parameter array: an object array of CasADi scalars of ``shape``
+        that term functions index like numbers."""
+        if name in self.arrays:
+            raise ValueError(f"input {name!r} declared twice")
+        shape = tuple(int(s) for s in np.atleast_1d(shape)) if np.ndim(shape) else (int(shape),)
+        n = int(np.prod(shape))
+        s = ca.SX.sym(name, n)
+        self.arrays[name] = (s, shape)
+        return np.array([s[k] for k in range(n)], dtype=object).reshape(shape)
+
+    def map(self, name):
+        """A lookup ``(u, v) -> d`` of the image map given as ``name`` at bind
+        time (linearised at the current point, see the module's notes)."""
+
+        def lookup(u, v):
+            U, V = ca.vertcat(u), ca.vertcat(v)
+            n = U.numel()
+            k = len(self.lookups)
+            syms = tuple(ca.SX.sym(f"{name}_{c}{k}", n) for c in ("u", "v", "d", "du", "dv"))
+            self.lookups.append((name, U, V, syms))
+            u0, v0, d0, du, dv = syms
+            return d0 + du * (U - u0) + dv * (V - v0)
+
+        return lookup
+
+    def map_names(self):
+        return sorted({m for m, *_ in self.lookups})
+
+    def pack(self, values):
+        """The numeric parameter vector of ``values`` (every declared array)."""
+        missing = [k for k in self.arrays if k not in values]
+        if missing:
+            raise ValueError(f"inputs missing: {missing}")
+        out = []
+        for name, (s, shape) in self.arrays.items():
+            a = np.asarray(values[name], float)
+            if a.size != s.numel():
+                raise ValueError(f"input {name!r} must have shape {shape}, got {a.shape}")
+            out.append(a.ravel())
+        return np.concatenate(out) if out else np.zeros(0)
+
+
 class LeastSquares:
     """``min_x sum_k w_k |r_k(x)|^2`` subject to bounds.
 
-    ``blocks`` maps a term name to ``(weight, [residual expressions])``.
+    ``blocks`` maps a term name to ``(weight, [residual expressions])``;
+    ``inputs`` declares the per-image values the expressions use (a problem
+    with inputs is solved through :meth:`bind`).
     """
 
-    def __init__(self, x, blocks):
+    def __init__(self, x, blocks, inputs=None):
         self.x = x
+        self.inputs = inputs if inputs is not None else Inputs()
         self.names, parts, self.slices = [], [], {}
         start = 0
         for name, (w, res) in blocks.items():
@@ -35,14 +137,63 @@ class LeastSquares:
             raise ValueError("a least-squares problem needs at least one residual")
         r = ca.vertcat(*parts)
         self.n_res = r.shape[0]
-        self.fr = ca.Function("r", [x], [r])
-        self.fJ = ca.Function("J", [x], [ca.jacobian(r, x)])
+        inp = self.inputs
+        p = ca.vertcat(*[s for s, _ in inp.arrays.values()]) if inp.arrays else ca.SX(0, 1)
+        lk = inp.lookups
+        # linearisation parameters, laid out (u0 all, v0 all, d0 all, du all, dv all)
+        lin = ca.vertcat(*[syms[c] for c in range(5) for *_, syms in lk]) if lk else ca.SX(0, 1)
+        self.n_lookup = sum(U.numel() for _, U, _, _ in lk)
+        self._groups = []
+        s0 = 0
+        for name, U, _, _ in lk:
+            self._groups.append((name, slice(s0, s0 + U.numel())))
+            s0 += U.numel()
+        self.fr = ca.Function("r", [x, p, lin], [r])
+        self.fJ = ca.Function("J", [x, p, lin], [ca.jacobian(r, x)])
+        if lk:
+            self.fuv = ca.Function("uv", [x, p], [ca.vertcat(*[U for _, U, _, _ in lk]),
+                                                 ca.vertcat(*[V for _, _, V, _ in lk])])
+        self._p = None if (inp.arrays or lk) else np.zeros(0)
+        self._maps = {}
+        self._last = (None, None)
 
+    # inputs -----------------------------------------------------------------
+    def bind(self, maps=None, **values):
+        """A copy of this problem bound to one image's inputs: ``values`` for
+        the declared arrays, ``maps`` ``{name: (H, W) array}`` for the maps
+        (the compiled functions are shared, not copied)."""
+        maps = dict(maps or {})
+        missing = [m for m in self.inputs.map_names() if m not in maps]
+        if missing:
+            raise ValueError(f"maps missing: {missing}")
+        new = copy.copy(self)
+        new._p = self.inputs.pack(values)
+        new._maps = {k: np.asarray(v, float) for k, v in maps.items()}
+        new._last = (None, None)
+        return new
+
+    def _params(self, xv):
+        if self._p is None:
+            raise RuntimeError("this problem has inputs: bind() it to an image first")
+        if not self.n_lookup:
+            return self._p, np.zeros(0)
+        key = np.asarray(xv, float).tobytes()
+        if self._last[0] == key:
+            return self._p, self._last[1]
+        U, V = (np.asarray(a).ravel() for a in self.fuv(xv, self._p))
+        D, Du, Dv = np.empty_like(U), np.empty_like(U), np.empty_like(U)
+        for name, s in self._groups:
+            D[s], Du[s], Dv[s] = bilinear(self._maps[name], U[s], V[s])
+        lin = np.concatenate([U, V, D, Du, Dv])
+        self._last = (key, lin)
+        return self._p, lin
+
+    # evaluation ---------------------------------------------------------------
     def residuals(self, xv):
-        return np.asarray(self.fr(xv)).ravel()
+        return np.asarray(self.fr(xv, *self._params(xv))).ravel()
 
     def jacobian(self, xv):
-        return np.asarray(self.fJ(xv))
+        return np.asarray(self.fJ(xv, *self._params(xv)))
 
     def terms(self, xv):
         """Sum of weighted squared residuals per term."""
@@ -65,27 +216,31 @@ class LeastSquares:
                    "cost": float(np.sum(self.residuals(x) ** 2))}
 
 
-def dt_lookup(dt, symbolic):
-    """A bilinear lookup of an (H, W) map at pixel ``(u, v)``: a CasADi
-    interpolant or a numpy function, clamped at the image border."""
-    H, W = dt.shape
-    if symbolic:
-        f = ca.interpolant("dt", "linear", [np.arange(W, dtype=float), np.arange(H, dtype=float)],
-                           np.asarray(dt, float).ravel(order="C"))
+class ProblemCache:
+    """Built problems by structure key, least recently used dropped first."""
 
-        def lookup(u, v):
-            uu = ca.fmin(ca.fmax(u, 0), W - 1)
-            vv = ca.fmin(ca.fmax(v, 0), H - 1)
-            out = []
-            n = uu.numel() if hasattr(uu, "numel") else 1
-            for i in range(n):
-                out.append(f(ca.vertcat(uu[i], vv[i])))
-            return ca.vertcat(*out)
+    def __init__(self, maxsize=24):
+        self.maxsize = maxsize
+        self._d = OrderedDict()
+        self.hits = self.misses = 0
 
-        return lookup
-    from scipy.ndimage import map_coordinates
+    def get(self, key, build):
+        """The problem of ``key``, from ``build()`` the first time."""
+        if key in self._d:
+            self._d.move_to_end(key)
+            self.hits += 1
+            return self._d[key]
+        self.misses += 1
+        value = build()
+        self._d[key] = value
+        while len(self._d) > self.maxsize:
+            self._d.popitem(last=False)
+        return value
 
-    def lookup_np(u, v):
-        return map_coordinates(dt, [np.clip(v, 0, H - 1), np.clip(u, 0, W - 1)], order=1, mode="nearest")
+    def clear(self):
+        self._d.clear()
+        self.hits = self.misses = 0
 
-    return lookup_np
+
+#: The process-wide cache of built stage problems (:mod:`sqfit.fit.stages`).
+PROBLEMS = ProblemCache()

@@ -30,7 +30,7 @@ from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..layout import yaw as yaw_matrix
 from ..templates.human import COCO17
 from . import terms
-from .problem import LeastSquares, dt_lookup
+from .problem import PROBLEMS, Inputs, LeastSquares
 from .search import ObjectSearch, initial_translation, rotation_hypotheses
 
 RELAXED = {"left_upper_arm.rz": -1.3, "right_upper_arm.rz": 1.3}
@@ -114,13 +114,62 @@ def _torso_init(h, obs):
     return obs.camera.rays(c[None])[0] * z
 
 
+def _open(Q, x, inputs, name):
+    """Named values of ``Q``: the varying ones from ``x``, the fixed ones
+    from the input ``name``, so one built problem serves any fixed values."""
+    values = Q.values(x)
+    fixed = [p.name for p in Q if not p.vary]
+    if fixed:
+        for k, s in zip(fixed, inputs.array(name, (len(fixed),))):
+            values[k] = s
+    return values
+
+
+def _fixed(Q):
+    """The values ``_open`` reads from its input."""
+    return np.array([p.value for p in Q if not p.vary], float)
+
+
+def _structure(Q):
+    """What a problem built on ``Q`` depends on: its parameters and which vary."""
+    return tuple((p.name, p.vary) for p in Q)
+
+
+def _camera_inputs(inputs):
+    """Intrinsics and the pixel unit (pixel residuals are measured at 256 px)."""
+    return inputs.array("K", (3, 3)), inputs.array("px", (1,))[0]
+
+
+def _camera_values(obs):
+    return {"K": obs.camera.K, "px": [1.0 / obs.scale]}
+
+
+def _keypoint_block(h, values, inputs, K, px, name="keypoints"):
+    kp = inputs.array(name, (17, 3))
+    sigma = inputs.array(f"{name}_sigma", (1,))[0]
+    return [r * px for r in terms.keypoint_residuals(terms.human_keypoints_3d(h, values), K, kp, sigma)]
+
+
+N_CONTOUR = 32  # contour points per coverage term (a fixed-size input, padded)
+
+
+def _contour_inputs(inputs, name):
+    return inputs.array(name, (N_CONTOUR, 2)), inputs.array(f"{name}_valid", (N_CONTOUR,))
+
+
+def _contour_values(points, name):
+    pts = np.zeros((N_CONTOUR, 2))
+    valid = np.zeros(N_CONTOUR)
+    n = min(len(points), N_CONTOUR)
+    pts[:n], valid[:n] = points[:n], 1.0
+    return {name: pts, f"{name}_valid": valid}
+
+
 def fit_human(h, obs, opts):
-    """Fit the human; returns ``(params, info)``."""
+    """Fit the human; returns ``(params, info, term values)``."""
     t0 = time.perf_counter()
     w = opts.weights
     sigma = w.keypoint_sigma_px * obs.scale
-    K = obs.camera.K
-    px = 1.0 / obs.scale  # pixel residuals are measured at 256 px
     P = h.parameters()
     for k, v in RELAXED.items():
         P.set(k, v)
@@ -131,36 +180,27 @@ def fit_human(h, obs, opts):
     prior_mean = [RELAXED.get(n, 0.0) for n in joint_names]
     info = {"evaluations": 0}
     mask = obs.masks.get("human")
-    # occlusion-aware: human samples over the object mask may be hidden there
-    allowed = mask | obs.masks["object"] if "object" in obs.masks and mask is not None else mask
-    dt = observe.outside_distance(allowed) * px if mask is not None and mask.any() else None
     kp = obs.keypoints if obs.keypoints is not None and np.any(obs.keypoints[:, 2] > 0) else None
-
-    def solve(Q, blocks_fn, max_nfev):
-        x = _symbolic(Q)
-        m = h.pose(Q, x)
-        blocks = blocks_fn(m, Q.values(x))
-        prob = LeastSquares(x, blocks)
-        lo, hi = Q.bounds()
-        xv, inf = prob.solve(Q.vector(), lo, hi, max_nfev)
-        info["evaluations"] += inf["evaluations"]
-        return Q.updated(xv), inf, prob.terms(xv)
-
-    def kp_block(m, values, only=None, sig=None):
-        if kp is None:
-            return []
-        obs_kp = kp if only is None else np.where(np.isin(np.arange(17), only)[:, None], kp, 0.0)
-        return [r * px for r in terms.keypoint_residuals(terms.human_keypoints_3d(h, values), K, obs_kp,
-                                                          sig or sigma)]
-
-    def prior_block(values):
-        return terms.pose_prior_residuals(values, joint_names, prior_mean, [PRIOR_STD] * len(joint_names))
-
     if kp is None:
         # no keypoints: an upright person on the mask, facing the camera
         info.update(success=mask is not None and mask.any(), message="no keypoints: upright pose from the mask",
                     seconds=time.perf_counter() - t0)
         return P, info, {}
+    cam = _camera_values(obs)
+
+    def prior_block(values):
+        return terms.pose_prior_residuals(values, joint_names, prior_mean, [PRIOR_STD] * len(joint_names))
+
+    def problem(stage, Q, blocks_fn, extra=()):
+        """The built problem of a stage on ``Q`` (from the cache when built before)."""
+        def build():
+            inputs = Inputs()
+            x = ca.SX.sym("x", len(Q.vector()))
+            values = _open(Q, x, inputs, "fixed")
+            K, px = _camera_inputs(inputs)
+            return LeastSquares(x, blocks_fn(values, inputs, K, px), inputs)
+
+        return PROBLEMS.get(("human", stage, h.fingerprint, _structure(Q), w, *extra), build)
 
     # stage A: orientation and depth, limbs held, from four body yaws (one
     # problem, four starting points)
@@ -169,8 +209,9 @@ def fit_human(h, obs, opts):
     yaws = (0.0, math.pi, 0.5 * math.pi, -0.5 * math.pi) if opts.human_flip else (0.0,)
     rigid_kp = [i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose"]
     QA = _subset_problem(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
-    xa = _symbolic(QA)
-    probA = LeastSquares(xa, {"keypoints": (w.keypoints, kp_block(h.pose(QA, xa), QA.values(xa), rigid_kp, wide))})
+    probA = problem("A", QA, lambda v, inp, K, px: {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px))})
+    probA = probA.bind(**cam, fixed=_fixed(QA), keypoints=np.where(np.isin(np.arange(17), rigid_kp)[:, None], kp, 0.0),
+                       keypoints_sigma=[wide])
     loA, hiA = QA.bounds()
     for yaw in yaws:
         Q = QA.copy()
@@ -186,10 +227,9 @@ def fit_human(h, obs, opts):
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names}
     best = None
     QB = _subset_problem(starts[0][2], free)
-    xb = _symbolic(QB)
-    vb = QB.values(xb)
-    probB = LeastSquares(xb, {"keypoints": (w.keypoints, kp_block(h.pose(QB, xb), vb, None, wide)),
-                              "pose_prior": (4 * w.human_pose_prior, prior_block(vb))})
+    probB = problem("B", QB, lambda v, inp, K, px: {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px)),
+                                                    "pose_prior": (4 * w.human_pose_prior, prior_block(v))})
+    probB = probB.bind(**cam, fixed=_fixed(QB), keypoints=kp, keypoints_sigma=[wide])
     loB, hiB = QB.bounds()
     for _, yaw, Q in starts[:2]:  # one problem, two starting points
         Q = _subset_problem(Q, free)
@@ -199,25 +239,35 @@ def fit_human(h, obs, opts):
             best = (Q.updated(xv), inf, yaw, probB.terms(xv))
     Q, inf, info["yaw_start"], tv = best
     # stage C: with the silhouette, weaker prior
-    if dt is not None and w.human_silhouette > 0:
-        look = dt_lookup(dt, True)
+    if mask is not None and mask.any() and w.human_silhouette > 0:
+        # occlusion-aware: human samples over the object mask may be hidden there
+        allowed = mask | obs.masks["object"] if "object" in obs.masks else mask
         # the silhouette alone would favour a person too small for the mask
         # (every sample inside it): the coverage of the mask's contour
         # (away from the object, which may hide the person) balances it
-        contour = observe.contour_points(mask, obs.masks.get("object"))
+        contour = observe.contour_points(mask, obs.masks.get("object"), n=N_CONTOUR)
+        coverage = bool(len(contour)) and w.human_coverage > 0
 
-        def blocks_c(m, v):
-            out = {"keypoints": (w.keypoints, kp_block(m, v)),
+        def blocks_c(v, inp, K, px):
+            samples = terms.primitive_samples(h.pose_values(v).raw)
+            out = {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px)),
                    "pose_prior": (w.human_pose_prior, prior_block(v)),
-                   "human_silhouette": (w.human_silhouette,
-                                        terms.silhouette_residuals(terms.primitive_samples(m.raw), K, look,
-                                                                  w.silhouette_sigma_px))}
-            if len(contour) and w.human_coverage > 0:
+                   "human_silhouette": (w.human_silhouette, terms.silhouette_residuals(
+                       samples, K, inp.map("allowed"), w.silhouette_sigma_px))}
+            if coverage:
+                pts, valid = _contour_inputs(inp, "contour")
                 out["human_coverage"] = (w.human_coverage, [r * px for r in terms.coverage_residuals(
-                    contour, terms.primitive_samples(m.raw, coarse=True), K)])
+                    pts, samples, K, valid=valid)])
             return out
 
-        Q, inf, tv = solve(Q, blocks_c, opts.ipopt_iterations)
+        probC = problem("C", Q, blocks_c, (coverage,))
+        probC = probC.bind(maps={"allowed": observe.outside_distance(allowed) / obs.scale}, **cam, fixed=_fixed(Q),
+                           keypoints=kp, keypoints_sigma=[sigma],
+                           **(_contour_values(contour, "contour") if coverage else {}))
+        lo, hi = Q.bounds()
+        xv, inf = probC.solve(Q.vector(), lo, hi, opts.ipopt_iterations)
+        info["evaluations"] += inf["evaluations"]
+        Q, tv = Q.updated(xv), probC.terms(xv)
     for p in list(Q):
         Q.set(p.name, vary=h.parameters()[p.name].vary)
     check_depth(Q, "human")
@@ -339,12 +389,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     """Refine object pose, size and joints together with the human's root."""
     t0 = time.perf_counter()
     w = opts.weights
-    K = obs.camera.K
     hum = obs.masks.get("human")
     allowed = obs.masks["object"] | (hum if hum is not None else False)
-    px = 1.0 / obs.scale
-    look = dt_lookup(observe.outside_distance(allowed) * px, True)
-    contour = observe.contour_points(obs.masks["object"], hum)
+    contour = observe.contour_points(obs.masks["object"], hum, n=N_CONTOUR)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
     if not opts.rigid:
         obj_free |= {f"{p.name}.q" for p in t.leaves}
@@ -352,68 +399,101 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     human_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"} if ph is not None else set()
     Qh = _subset_problem(ph, human_free) if ph is not None else None
     no, nh = len(Qo.vector()), (len(Qh.vector()) if Qh is not None else 0)
-    x = ca.SX.sym("x", no + nh)
-    vo = Qo.values(x[:no])
-    # leaves keep the root's size in the search; let them follow it here too
-    for p in t.leaves:
-        for a in ("sx", "sy", "sz"):
-            vo[f"{p.name}.{a}"] = vo[f"{t.root.name}.{a}"]
-    from ..templates.articulated import pose_object
-
-    raw_o = pose_object(t, vo)
-    samples_o = terms.primitive_samples(raw_o)
-    blocks = {"object_silhouette": (w.object_silhouette, terms.silhouette_residuals(samples_o, K, look))}
-    if len(contour):
-        blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in terms.coverage_residuals(contour, samples_o, K)])
     labels = search.part_labels if search is not None else None
-    if labels is not None and w.parts > 0 and opts.use_parts:
-        pres = []
-        for i, p in enumerate(t.parts):
-            region = (labels == i + 1) | (hum if hum is not None else False)
-            if not (labels == i + 1).any():
-                continue
-            pl = dt_lookup(observe.outside_distance(region) * px, True)
-            pres += terms.silhouette_residuals([samples_o[i]], K, pl)
-        blocks["parts"] = (w.parts * 0.05, pres)
+    stats = hoi_statistics().get(t.name)
     sup = t.data.get("support_height")
-    if ph is not None and sup is not None and w.floor > 0:
-        # floor-standing objects: the root's height above the person's floor
-        p0, up = floor_from_human(ph)
-        a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
-        c = ca.vertcat(vo["tx"], vo["ty"], vo["tz"])
-        h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
-        blocks["floor"] = (w.floor, [ca.dot(c - p0, up) - h_exp])
-    blocks["scale_prior"] = (w.scale_prior * 10.0, terms.scale_prior_residuals(
-        [ca.log(vo[f"{t.root.name}.{a}"]) for a in ("sx", "sy", "sz")]))
-    if Qh is not None:
-        mh = h.pose(Qh, x[no:])
-        vh = Qh.values(x[no:])
-        kp3 = terms.human_keypoints_3d(h, vh)
-        if obs.keypoints is not None:
-            blocks["keypoints"] = (w.keypoints, [r * px for r in terms.keypoint_residuals(
-                kp3, K, obs.keypoints, w.keypoint_sigma_px * obs.scale)])
-        stats = hoi_statistics().get(t.name)
-        if opts.use_hoi and stats and w.hoi > 0:
-            R_obj = matrix_from_axis_angle(ca.vertcat(vo["rot_x"], vo["rot_y"], vo["rot_z"]))
-            centres = terms.object_part_centres(t, vo)
-            gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
-            blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
-            if stats.get("contact") and w.contact_joint > 0:
+    # what the problem's structure depends on (the rest are its inputs)
+    use = {
+        "coverage": bool(len(contour)),
+        "parts": labels is not None and w.parts > 0 and opts.use_parts,
+        "floor": ph is not None and sup is not None and w.floor > 0,
+        "keypoints": Qh is not None and obs.keypoints is not None,
+        "hoi": Qh is not None and opts.use_hoi and bool(stats) and w.hoi > 0,
+        "object_keypoints": opts.use_object_keypoints and obs.object_keypoints is not None,
+    }
+    use["contact"] = use["hoi"] and bool(stats.get("contact")) and w.contact_joint > 0
+    use["interpenetration"] = Qh is not None and w.interpenetration > 0
+
+    def build():
+        inputs = Inputs()
+        x = ca.SX.sym("x", no + nh)
+        K, px = _camera_inputs(inputs)
+        vo = _open(Qo, x[:no], inputs, "fixed_object")
+        # leaves keep the root's size in the search; let them follow it here too
+        for p in t.leaves:
+            for a in ("sx", "sy", "sz"):
+                vo[f"{p.name}.{a}"] = vo[f"{t.root.name}.{a}"]
+        raw_o = t.pose_values(vo).raw
+        samples_o = terms.primitive_samples(raw_o)
+        blocks = {"object_silhouette": (w.object_silhouette,
+                                        terms.silhouette_residuals(samples_o, K, inputs.map("allowed")))}
+        if use["coverage"]:
+            pts, valid = _contour_inputs(inputs, "contour")
+            blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in terms.coverage_residuals(
+                pts, samples_o, K, valid=valid)])
+        if use["parts"]:
+            pres = []
+            for i in range(len(t.parts)):
+                pres += terms.silhouette_residuals([samples_o[i]], K, inputs.map(f"part{i}"))
+            blocks["parts"] = (w.parts * 0.05, pres)
+        if use["floor"]:
+            # floor-standing objects: the root's height above the person's floor
+            p0, up = inputs.array("floor_point", (3,)), inputs.array("floor_up", (3,))
+            a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
+            h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
+            blocks["floor"] = (w.floor, [sum((vo[f"t{a}"] - p0[k]) * up[k] for k, a in enumerate("xyz")) - h_exp])
+        blocks["scale_prior"] = (w.scale_prior * 10.0, terms.scale_prior_residuals(
+            [ca.log(vo[f"{t.root.name}.{a}"]) for a in ("sx", "sy", "sz")]))
+        if Qh is not None:
+            vh = _open(Qh, x[no:], inputs, "fixed_human")
+            kp3 = terms.human_keypoints_3d(h, vh)
+            if use["keypoints"]:
+                kp = inputs.array("keypoints", (17, 3))
+                sigma = inputs.array("keypoints_sigma", (1,))[0]
+                blocks["keypoints"] = (w.keypoints, [r * px for r in terms.keypoint_residuals(kp3, K, kp, sigma)])
+            if use["hoi"]:
+                R_obj = matrix_from_axis_angle(ca.vertcat(vo["rot_x"], vo["rot_y"], vo["rot_z"]))
+                centres = terms.object_part_centres(t, vo)
+                gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
+                blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
+            if use["contact"]:
                 wr = [kp3[i] for i in WRISTS]
                 d = terms.contact_distance(wr, raw_o)
                 blocks["contact"] = (w.contact_joint, terms.contact_residuals(wr, raw_o, distance=d))
                 blocks["reach"] = (w.reach_joint, terms.reach_residuals(wr, raw_o, distance=d))
-        if w.interpenetration > 0:
-            samples_h = terms.primitive_samples(mh.raw, coarse=True)
-            blocks["interpenetration"] = (w.interpenetration,
-                                          terms.interpenetration_residuals(terms.primitive_samples(raw_o, coarse=True), mh.raw)
-                                          + terms.interpenetration_residuals(samples_h, raw_o))
-    if opts.use_object_keypoints and obs.object_keypoints is not None:
-        centres = terms.object_part_centres(t, vo)
-        blocks["object_keypoints"] = (max(w.object_keypoints, 1.0),
-                                      terms.keypoint_residuals(centres, K, obs.object_keypoints,
-                                                               w.keypoint_sigma_px * obs.scale))
-    prob = LeastSquares(x, blocks)
+            if use["interpenetration"]:
+                raw_h = h.pose_values(vh).raw
+                blocks["interpenetration"] = (w.interpenetration, terms.interpenetration_residuals(
+                    terms.primitive_samples(raw_o, coarse=True), raw_h) + terms.interpenetration_residuals(
+                    terms.primitive_samples(raw_h, coarse=True), raw_o))
+        if use["object_keypoints"]:
+            okp = inputs.array("object_keypoints", (len(t.parts), 3))
+            sigma = inputs.array("object_keypoints_sigma", (1,))[0]
+            blocks["object_keypoints"] = (max(w.object_keypoints, 1.0), terms.keypoint_residuals(
+                terms.object_part_centres(t, vo), K, okp, sigma))
+        return LeastSquares(x, blocks, inputs)
+
+    key = ("joint", t.fingerprint, h.fingerprint, _structure(Qo), _structure(Qh) if Qh is not None else None, w,
+           tuple(sorted(use.items())))
+    maps = {"allowed": observe.outside_distance(allowed) / obs.scale}
+    values = {**_camera_values(obs), "fixed_object": _fixed(Qo)}
+    if use["coverage"]:
+        values.update(_contour_values(contour, "contour"))
+    if use["parts"]:
+        for i in range(len(t.parts)):
+            region = labels == i + 1
+            # a part the labels do not show costs nothing (a zero map)
+            maps[f"part{i}"] = (observe.outside_distance(region | (hum if hum is not None else False)) / obs.scale
+                                if region.any() else np.zeros(labels.shape))
+    if use["floor"]:
+        values["floor_point"], values["floor_up"] = floor_from_human(ph)
+    if Qh is not None:
+        values["fixed_human"] = _fixed(Qh)
+    if use["keypoints"]:
+        values.update(keypoints=obs.keypoints, keypoints_sigma=[w.keypoint_sigma_px * obs.scale])
+    if use["object_keypoints"]:
+        values.update(object_keypoints=obs.object_keypoints, object_keypoints_sigma=[w.keypoint_sigma_px * obs.scale])
+    prob = PROBLEMS.get(key, build).bind(maps=maps, **values)
     lo = np.r_[Qo.bounds()[0], Qh.bounds()[0] if Qh is not None else []]
     hi = np.r_[Qo.bounds()[1], Qh.bounds()[1] if Qh is not None else []]
     x0 = np.r_[Qo.vector(), Qh.vector() if Qh is not None else []]

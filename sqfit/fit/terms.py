@@ -61,16 +61,19 @@ def keypoint_residuals(points3d, K, observed, sigma):
     ``observed`` (n, 3): x, y, confidence (0 = missing).  Each residual is
     ``sqrt(c) * sigma * e / sqrt(sigma^2 + e^2)`` with ``e`` the pixel error,
     so its square is the Geman-McClure penalty: quadratic for small errors,
-    bounded by ``c * sigma^2`` for outliers and left/right swaps.
+    bounded by ``c * sigma^2`` for outliers and left/right swaps.  Numeric
+    observations skip missing keypoints; symbolic ones (the inputs of a
+    reusable problem) keep them with their residual zeroed by ``c = 0``.
     """
     res = []
     for (x, y, z), (u0, v0, c) in zip(points3d, observed):
-        if c <= 0:
+        symbolic_c = is_symbolic(c)
+        if not symbolic_c and c <= 0:
             continue
-        ops = ops_for(x, y, z)
+        ops = ops_for(x, y, z, c, sigma)
         u, v = project_xy(K, x, y, z)
         e = ops.sqrt((u - u0) ** 2 + (v - v0) ** 2 + TINY)
-        res.append(np.sqrt(c) * sigma * e / ops.sqrt(sigma**2 + e**2))
+        res.append((ops.sqrt(c) if symbolic_c else np.sqrt(c)) * sigma * e / ops.sqrt(sigma**2 + e**2))
     return res
 
 
@@ -94,11 +97,13 @@ def silhouette_residuals(samples, K, lookup, sigma=None):
     return [sigma * d / ops.sqrt(sigma**2 + d * d) for d in res]
 
 
-def coverage_residuals(contour, samples, K, tau=2.0):
+def coverage_residuals(contour, samples, K, tau=1.0, valid=None):
     """Coverage, the other side of the silhouette: for each observed contour
     point (x, y) the soft-minimum distance (pixels), ``-tau log sum
-    exp(-d / tau)``, to the projected model samples.  A model too small or
-    too far for its mask leaves contour points uncovered."""
+    exp(-d / tau)``, to the projected model samples, floored at 0 (a point
+    with samples all around it is covered).  A model too small or too far
+    for its mask leaves contour points uncovered.  ``valid`` (0 or 1
+    per point) multiplies each residual: the padding of a fixed-size input."""
     us, vs = [], []
     for x, y, z in samples:
         u, v = project_xy(K, x, y, z)
@@ -115,8 +120,10 @@ def coverage_residuals(contour, samples, K, tau=2.0):
     res = []
     for px, py in contour:
         d = ops.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
-        res.append(-tau * ops.log(ops.total(ops.exp(-d / tau)) + 1e-30))
-    return res
+        # the soft minimum falls below the nearest distance where many
+        # samples are near (down to -tau log n): a covered point costs 0
+        res.append(ops.maximum(-tau * ops.log(ops.total(ops.exp(-d / tau)) + 1e-30), 0.0))
+    return res if valid is None else [r * c for r, c in zip(res, valid)]
 
 
 def pose_prior_residuals(values, names, mean, std):

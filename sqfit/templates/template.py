@@ -229,6 +229,27 @@ class Template:
         raw = fk(self, values)
         return PosedModel(self, values, raw, params if x is None or not _symbolic(x) else None)
 
+    @property
+    def fingerprint(self) -> str:
+        """A digest of the template's data: equal for equal templates (the
+        key of problems built on it)."""
+        if not hasattr(self, "_fingerprint"):
+            import hashlib
+
+            self._fingerprint = hashlib.sha1(json.dumps(self.data, sort_keys=True).encode()).hexdigest()
+        return self._fingerprint
+
+    def pose_values(self, values: dict) -> "PosedModel":
+        """The posed model for named values (numbers or CasADi expressions:
+        every parameter of :meth:`parameters` by name)."""
+        fk = articulated.pose_object if self.kind == "object" else articulated.pose_human
+        if any(_symbolic(v) for v in values.values()):
+            return PosedModel(self, values, fk(self, values), None)
+        params = self.parameters()
+        for k, v in values.items():
+            params.set(k, v)
+        return PosedModel(self, params.values(), fk(self, params.values()), params)
+
     def __repr__(self) -> str:
         return f"Template({self.name!r}, {self.kind}, {len(self.parts)} parts)"
 
