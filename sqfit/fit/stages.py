@@ -150,18 +150,21 @@ def _keypoint_block(h, values, inputs, K, px, name="keypoints"):
     return [r * px for r in terms.keypoint_residuals(terms.human_keypoints_3d(h, values), K, kp, sigma)]
 
 
-N_CONTOUR = 32  # contour points per coverage term (a fixed-size input, padded)
+#: Contour points of the coverage terms (fixed-size inputs, padded): the
+#: human's term is the costliest Jacobian of a fit (every point against
+#: every sample), so it takes fewer.
+N_CONTOUR = {"human": 16, "object": 32}
 
 
-def _contour_inputs(inputs, name):
-    return inputs.array(name, (N_CONTOUR, 2)), inputs.array(f"{name}_valid", (N_CONTOUR,))
+def _contour_inputs(inputs, name, n):
+    return inputs.array(name, (n, 2)), inputs.array(f"{name}_valid", (n,))
 
 
-def _contour_values(points, name):
-    pts = np.zeros((N_CONTOUR, 2))
-    valid = np.zeros(N_CONTOUR)
-    n = min(len(points), N_CONTOUR)
-    pts[:n], valid[:n] = points[:n], 1.0
+def _contour_values(points, name, n):
+    pts = np.zeros((n, 2))
+    valid = np.zeros(n)
+    k = min(len(points), n)
+    pts[:k], valid[:k] = points[:k], 1.0
     return {name: pts, f"{name}_valid": valid}
 
 
@@ -245,7 +248,7 @@ def fit_human(h, obs, opts):
         # the silhouette alone would favour a person too small for the mask
         # (every sample inside it): the coverage of the mask's contour
         # (away from the object, which may hide the person) balances it
-        contour = observe.contour_points(mask, obs.masks.get("object"), n=N_CONTOUR)
+        contour = observe.contour_points(mask, obs.masks.get("object"), n=N_CONTOUR["human"])
         coverage = bool(len(contour)) and w.human_coverage > 0
 
         def blocks_c(v, inp, K, px):
@@ -255,7 +258,7 @@ def fit_human(h, obs, opts):
                    "human_silhouette": (w.human_silhouette, terms.silhouette_residuals(
                        samples, K, inp.map("allowed"), w.silhouette_sigma_px))}
             if coverage:
-                pts, valid = _contour_inputs(inp, "contour")
+                pts, valid = _contour_inputs(inp, "contour", N_CONTOUR["human"])
                 out["human_coverage"] = (w.human_coverage, [r * px for r in terms.coverage_residuals(
                     pts, samples, K, valid=valid)])
             return out
@@ -263,7 +266,7 @@ def fit_human(h, obs, opts):
         probC = problem("C", Q, blocks_c, (coverage,))
         probC = probC.bind(maps={"allowed": observe.outside_distance(allowed) / obs.scale}, **cam, fixed=_fixed(Q),
                            keypoints=kp, keypoints_sigma=[sigma],
-                           **(_contour_values(contour, "contour") if coverage else {}))
+                           **(_contour_values(contour, "contour", N_CONTOUR["human"]) if coverage else {}))
         lo, hi = Q.bounds()
         xv, inf = probC.solve(Q.vector(), lo, hi, opts.ipopt_iterations)
         info["evaluations"] += inf["evaluations"]
@@ -391,7 +394,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     w = opts.weights
     hum = obs.masks.get("human")
     allowed = obs.masks["object"] | (hum if hum is not None else False)
-    contour = observe.contour_points(obs.masks["object"], hum, n=N_CONTOUR)
+    contour = observe.contour_points(obs.masks["object"], hum, n=N_CONTOUR["object"])
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
     if not opts.rigid:
         obj_free |= {f"{p.name}.q" for p in t.leaves}
@@ -428,7 +431,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
         blocks = {"object_silhouette": (w.object_silhouette,
                                         terms.silhouette_residuals(samples_o, K, inputs.map("allowed")))}
         if use["coverage"]:
-            pts, valid = _contour_inputs(inputs, "contour")
+            pts, valid = _contour_inputs(inputs, "contour", N_CONTOUR["object"])
             blocks["object_coverage"] = (w.object_coverage * 0.05, [r * px for r in terms.coverage_residuals(
                 pts, samples_o, K, valid=valid)])
         if use["parts"]:
@@ -478,7 +481,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     maps = {"allowed": observe.outside_distance(allowed) / obs.scale}
     values = {**_camera_values(obs), "fixed_object": _fixed(Qo)}
     if use["coverage"]:
-        values.update(_contour_values(contour, "contour"))
+        values.update(_contour_values(contour, "contour", N_CONTOUR["object"]))
     if use["parts"]:
         for i in range(len(t.parts)):
             region = labels == i + 1
