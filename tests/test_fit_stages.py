@@ -67,6 +67,23 @@ def test_human_stage_recovers_depth_from_exact_keypoints():
     assert set(terms) >= {"keypoints", "pose_prior"}
 
 
+def test_human_stage_keeps_its_depth_when_the_mask_loses_a_chunk():
+    """A segmentation that lost the upper third of the person: the robust
+    silhouette and the coverage term keep the person at the keypoints' depth
+    (the plain one-sided silhouette pushed such a person metres away)."""
+    s = make_scene("drawer", 2, 77, 160)
+    kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+    mask = s.gt_masks["human"].copy()
+    ys = np.nonzero(mask)[0]
+    mask[: int(ys.min() + 0.33 * np.ptp(ys))] = False
+    obs = check_inputs(s.image, {"human": mask, "object": s.gt_masks["object"]}, "drawer", kp, s.camera)
+    h = sqfit.load_template("human")
+    t_gt = np.array([s.gt["human"]["parameters"][f"t{a}"] for a in "xyz"])
+    P, info, terms = stages.fit_human(h, obs, FitOptions())
+    assert np.linalg.norm(np.array([P[f"t{a}"].value for a in "xyz"]) - t_gt) < 0.1
+    assert {"human_silhouette", "human_coverage"} <= set(terms)
+
+
 def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     h = sqfit.load_template("human")
     P = h.parameters()

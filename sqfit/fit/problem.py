@@ -219,7 +219,7 @@ class LeastSquares:
 class ProblemCache:
     """Built problems by structure key, least recently used dropped first."""
 
-    def __init__(self, maxsize=24):
+    def __init__(self, maxsize=8):
         self.maxsize = maxsize
         self._d = OrderedDict()
         self.hits = self.misses = 0
@@ -243,4 +243,8 @@ class ProblemCache:
 
 
 #: The process-wide cache of built stage problems (:mod:`sqfit.fit.stages`).
-PROBLEMS = ProblemCache()
+#: A built problem holds its compiled functions, about 60 MB for a joint
+#: stage: eight of them (the human's three stages and the joint stages of
+#: the last few categories; a batch meets the categories one after another)
+#: keep a worker well under 1 GB, where all 18 categories took 1.4 GB.
+PROBLEMS = ProblemCache(maxsize=8)
