@@ -22,6 +22,8 @@ def main(argv=None):
     ap.add_argument("dataset")
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--variant", default="full")
+    ap.add_argument("--no-single", action="store_true",
+                    help="skip the 1-worker run (to compare the 2-worker pool with Dask on a longer batch)")
     args = ap.parse_args(argv)
     from distributed import LocalCluster
 
@@ -30,7 +32,8 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp(prefix="sqfit-bench-batch-"))
     rows = []
     try:
-        for name, kw in (("process pool, 1 worker", {"workers": 1}), ("process pool, 2 workers", {"workers": 2})):
+        configs = [("process pool, 1 worker", {"workers": 1}), ("process pool, 2 workers", {"workers": 2})]
+        for name, kw in configs[1:] if args.no_single else configs:
             s = run_batch(args.dataset, tmp / name.replace(" ", "_").replace(",", ""), variant=args.variant,
                           limit=args.limit, progress=False, **kw)
             rows.append((name, s))
@@ -45,13 +48,13 @@ def main(argv=None):
         shutil.rmtree(tmp, ignore_errors=True)
     one = rows[0][1]
     print()
-    print("| configuration | samples | failed | wall (s) | samples / s | speed-up vs 1 worker | peak RSS per worker (MB) |")
+    print("| configuration | samples | failed | wall (s) | samples / s | speed-up vs the first row | peak RSS per worker (MB) |")
     print("|---|---|---|---|---|---|---|")
     for name, s in rows:
         n = s.done + s.failed
         print(f"| {name} | {n} | {s.failed} | {s.seconds:.1f} | {n / s.seconds:.3f} | "
               f"{one.seconds / s.seconds:.2f} | {s.peak_rss_mb:.0f} |")
-    pool2, dask2 = rows[1][1], rows[2][1]
+    pool2, dask2 = rows[-2][1], rows[-1][1]
     print(f"\nDask overhead vs the 2-worker pool: {100 * (dask2.seconds / pool2.seconds - 1):+.1f}%")
 
 

@@ -234,11 +234,43 @@ def _write_outcome(out, o, glb=False):
         write_json(error_path(out, sid), e)
 
 
-def _local_outcomes(tasks, workers, fn=fit_sample) -> Iterator[dict]:
+class _GroupQueue:
+    """Pending tasks by group (a sample's category), in order.  :meth:`take`
+    prefers the group of the worker that just finished, so each worker keeps
+    to one category while it lasts and reuses the stage problems it built
+    for it (see :mod:`sqfit.fit.problem`); a worker whose category is done
+    starts one that no other worker has."""
+
+    def __init__(self, tasks, groups):
+        self._q = {}
+        for t, g in zip(tasks, groups):
+            self._q.setdefault(g, []).append(t)
+
+    def __bool__(self):
+        return any(self._q.values())
+
+    def put(self, task, group):
+        self._q.setdefault(group, []).insert(0, task)
+
+    def take(self, prefer, busy):
+        """``(task, group)``: from ``prefer`` if it has tasks left, else from
+        the first group not in ``busy``, else from the largest group."""
+        left = [g for g, ts in self._q.items() if ts]
+        if prefer in left:
+            g = prefer
+        else:
+            idle = [g for g in left if g not in busy]
+            g = idle[0] if idle else max(left, key=lambda k: len(self._q[k]))
+        return self._q[g].pop(0), g
+
+
+def _local_outcomes(tasks, workers, fn=fit_sample, groups=None) -> Iterator[dict]:
     """Outcomes from a local process pool, at most ``workers`` samples in
-    flight.  A worker that dies (a crash, the out-of-memory killer) breaks the
-    pool: a new one is started and the samples in flight are retried once;
-    a sample that breaks it twice is reported as failed."""
+    flight.  ``groups`` (one key per task, the sample's category) keeps each
+    worker on one group at a time (:class:`_GroupQueue`).  A worker that dies
+    (a crash, the out-of-memory killer) breaks the pool: a new one is started
+    and the samples in flight are retried once; a sample that breaks it twice
+    is reported as failed."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -246,25 +278,28 @@ def _local_outcomes(tasks, workers, fn=fit_sample) -> Iterator[dict]:
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     for v in _THREAD_VARS:  # one thread per worker: the processes are the parallelism
         os.environ[v] = "1"
-    queue = list(tasks)[::-1]
+    tasks = list(tasks)
+    queue = _GroupQueue(tasks, groups if groups is not None else range(len(tasks)))
     crashes = {}
     pool = None
     try:
         while queue:
             pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
             running = {}
+            freed = [None] * workers  # the groups of the workers that just finished
             try:
                 while queue or running:
                     while queue and len(running) < workers:
-                        t = queue.pop()
-                        running[pool.submit(fn, *t)] = t
+                        # with at most `workers` in flight, the task goes to the worker that just finished
+                        t, g = queue.take(freed.pop(0) if freed else None, {g for _, g in running.values()})
+                        running[pool.submit(fn, *t)] = (t, g)
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in finished:
                         o = f.result()  # BrokenProcessPool when a worker died
-                        del running[f]
+                        freed.append(running.pop(f)[1])
                         yield o
             except BrokenProcessPool:
-                for f, t in running.items():
+                for f, (t, g) in running.items():
                     if f.done() and not f.cancelled() and f.exception() is None:
                         yield f.result()  # finished before the pool broke
                         continue
@@ -276,7 +311,7 @@ def _local_outcomes(tasks, workers, fn=fit_sample) -> Iterator[dict]:
                                                     "(a crash or the out-of-memory killer)"},
                                "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": platform.node()}}
                     else:
-                        queue.append(t)
+                        queue.put(t, g)
                 log.warning("a worker process died; restarting the pool")
             finally:
                 _stop_pool(pool)
@@ -300,27 +335,49 @@ def _stop_pool(pool):
         p.join(timeout=5)
 
 
-def _dask_outcomes(tasks, address) -> Iterator[dict]:
-    """Outcomes from a Dask distributed scheduler at ``address``."""
+def _dask_outcomes(tasks, address, groups=None) -> Iterator[dict]:
+    """Outcomes from a Dask distributed scheduler at ``address``.
+
+    As many samples are in flight as the cluster has worker threads; each
+    new sample goes to the worker that just finished one, from the same
+    group (category) while it lasts (:class:`_GroupQueue`), so a worker
+    reuses the stage problems it built.  The placement is loose: if that
+    worker is lost, another takes the sample."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client, wait
     except ImportError:  # pragma: no cover - depends on the install
         raise ImportError("--dask needs Dask distributed: pip install 'sqfit[dask]'") from None
+    tasks = list(tasks)
+    queue = _GroupQueue(tasks, groups if groups is not None else range(len(tasks)))
     client = Client(address, timeout="30s")
+    running = {}
     try:
-        futures = [client.submit(fit_sample, *t, key=f"sqfit-fit-{t[2]}-{t[3]}", pure=False) for t in tasks]
-        try:
-            for f in as_completed(futures):
+        info = client.scheduler_info()["workers"]
+        slots = max(sum(int(w.get("nthreads", 1)) for w in info.values()), 1)
+        freed = [(None, None)] * slots  # (worker address, group) of the samples that just finished
+        while queue or running:
+            while queue and len(running) < slots:
+                addr, prefer = freed.pop(0) if freed else (None, None)
+                t, g = queue.take(prefer, {g for _, g in running.values()})
+                pin = {"workers": [addr], "allow_other_workers": True} if addr else {}
+                f = client.submit(fit_sample, *t, key=f"sqfit-fit-{t[2]}-{t[3]}", pure=False, **pin)
+                running[f] = (t, g)
+            done = wait(list(running), return_when="FIRST_COMPLETED").done
+            for f in done:
+                t, g = running.pop(f)
                 try:
-                    yield f.result()
+                    holders = client.who_has([f]).get(f.key, ())
+                    o = f.result()
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a serialisation error
-                    sid = f.key.removeprefix("sqfit-fit-").rsplit("-", 1)[0]
-                    yield {"id": sid, "ok": False, "result": None,
-                           "error": {"kind": "exception", "message": f"{type(exc).__name__}: {exc}"},
-                           "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": "?"}}
-        finally:
-            client.cancel([f for f in futures if not f.done()])
+                    holders = ()
+                    o = {"id": t[2], "ok": False, "result": None,
+                         "error": {"kind": "exception", "message": f"{type(exc).__name__}: {exc}"},
+                         "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": "?"}}
+                freed.append((next(iter(holders), None), g))
+                f.release()
+                yield o
     finally:
+        client.cancel([f for f in running if not f.done()])
         client.close()
 
 
@@ -365,7 +422,8 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
 
     bar = tqdm(total=len(todo), disable=not progress, unit="img", dynamic_ncols=True, desc=f"sqfit {variant}")
     t0 = time.perf_counter()
-    outcomes = _dask_outcomes(tasks, dask) if dask else _local_outcomes(tasks, workers)
+    groups = [sample_category(ds, i) for i in todo]
+    outcomes = _dask_outcomes(tasks, dask, groups) if dask else _local_outcomes(tasks, workers, groups=groups)
     try:
         for o in outcomes:
             _write_outcome(out, o, glb)

@@ -246,3 +246,21 @@ def test_a_worker_that_dies_fails_only_its_sample():
     assert set(outcomes) == {"a", "bad", "b", "c"}
     assert outcomes["bad"]["error"]["kind"] == "worker died"
     assert all(outcomes[i]["ok"] for i in ("a", "b", "c"))
+
+
+def test_group_queue_keeps_a_worker_on_its_category():
+    """The next task goes to the category of the worker that just finished
+    while it has samples left, then to a category nobody works on."""
+    from sqfit.batch import _GroupQueue
+
+    q = _GroupQueue(["a1", "a2", "a3", "b1", "b2", "c1"], ["a", "a", "a", "b", "b", "c"])
+    t1, g1 = q.take(None, set())
+    t2, g2 = q.take(None, {g1})
+    assert (t1, t2) == ("a1", "b1")  # two workers start on two categories
+    assert q.take("a", {"b"}) == ("a2", "a")
+    assert q.take("b", {"a"}) == ("b2", "b")
+    assert q.take("b", {"a"}) == ("c1", "c")  # b is done: a category nobody has
+    assert q.take("c", {"a"}) == ("a3", "a")  # only a is left: share it
+    assert not q
+    q.put("a3", "a")  # a retried task goes back to the front of its group
+    assert q and q.take(None, set()) == ("a3", "a")
