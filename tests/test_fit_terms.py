@@ -291,3 +291,59 @@ def test_reach_term_is_zero_within_reach_and_unbounded_beyond():
     assert r2 == pytest.approx(2.0 / terms.REACH_SCALE_M, rel=0.02)
     # the nearer wrist counts
     assert terms.reach_residuals([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw)[0] == 0.0
+
+
+def _solve_box_translation(blocks_fn, t0):
+    """Least squares on a box's translation alone; returns the solution."""
+    x = ca.SX.sym("x", 3)
+    prob = LeastSquares(x, blocks_fn((x[0], x[1], x[2])))
+    xv, info = prob.solve(np.asarray(t0, float), np.full(3, -10.0), np.full(3, 10.0), 200)
+    return xv, prob
+
+
+def test_hoi_term_alone_recovers_an_object_translation():
+    """The expected keypoint-to-centre directions from three keypoints fix
+    the object's centre: a solve on the HOI term alone brings a moved centre
+    back."""
+    kp = [(0.0, 0.0, 3.0), (0.4, 0.0, 3.0), (0.0, -0.5, 3.2)]
+    truth = np.array([0.3, -0.2, 2.6])
+    exp = [[list((truth - p) / np.linalg.norm(truth - p))] for p in np.asarray(kp)]
+    gate = [[1.0]] * 3
+    xv, prob = _solve_box_translation(lambda c: {"hoi": (1.0, terms.hoi_residuals(kp, [c], np.eye(3), exp, gate))},
+                                      truth + [0.25, 0.15, -0.3])
+    assert np.allclose(xv, truth, atol=2e-3)
+    assert prob.terms(xv)["hoi"] < 1e-8
+
+
+def test_interpenetration_term_alone_pushes_a_box_out():
+    """A box moved into another: a solve on the interpenetration term alone
+    (both directions) ends with no overlap, a short way from where it
+    started."""
+    big = sqfit.Superquadric([0.3, 0.3, 0.3], [0.3, 0.3], [0.0, 0.0, 3.0])
+    raw_big = {"big": (big.size, big.eps, big.translation, big.matrix)}
+    size, eps = np.array([0.1, 0.1, 0.1]), np.array([0.3, 0.3])
+    start = np.array([0.3, 0.0, 3.0])  # half inside the big box's +x face
+
+    def blocks(c):
+        raw_small = {"small": (size, eps, ca.vertcat(*c), np.eye(3))}
+        return {"pen": (1.0, terms.interpenetration_residuals(terms.primitive_samples(raw_small, coarse=True), raw_big)
+                        + terms.interpenetration_residuals(terms.primitive_samples(raw_big, coarse=True), raw_small))}
+
+    xv, prob = _solve_box_translation(blocks, start)
+    assert prob.terms(start)["pen"] > 1e-3
+    assert prob.terms(xv)["pen"] < 1e-6
+    assert xv[0] > start[0] and np.linalg.norm(xv - start) < 0.3
+
+
+def test_reach_term_alone_brings_a_far_object_within_reach():
+    box = sqfit.Superquadric([0.1, 0.15, 0.03], [0.2, 0.2], [0.0, 0.0, 2.5])
+    wrist = (0.0, 0.0, 2.0)
+
+    def blocks(c):
+        raw = {"b": (box.size, box.eps, ca.vertcat(*c), box.matrix)}
+        return {"reach": (1.0, terms.reach_residuals([wrist], raw))}
+
+    xv, prob = _solve_box_translation(blocks, [0.5, 0.3, 4.5])  # about 2.5 m from the wrist
+    assert prob.terms([0.5, 0.3, 4.5])["reach"] > 50
+    d = terms.contact_distance([wrist], {"b": (box.size, box.eps, xv, box.matrix)})
+    assert d <= terms.REACH_M + 0.01
