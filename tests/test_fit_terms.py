@@ -347,3 +347,20 @@ def test_reach_term_alone_brings_a_far_object_within_reach():
     assert prob.terms([0.5, 0.3, 4.5])["reach"] > 50
     d = terms.contact_distance([wrist], {"b": (box.size, box.eps, xv, box.matrix)})
     assert d <= terms.REACH_M + 0.01
+
+
+def test_problem_cache_keeps_the_most_recently_used():
+    from sqfit.fit.problem import ProblemCache
+
+    cache = ProblemCache(maxsize=2)
+    built = []
+
+    def build(k):
+        return lambda: built.append(k) or k
+
+    assert cache.get("a", build("a")) == "a" and cache.get("b", build("b")) == "b"
+    assert cache.get("a", build("a")) == "a"  # a hit: not built again, now the most recent
+    cache.get("c", build("c"))  # evicts b, the least recently used
+    cache.get("a", build("a"))
+    cache.get("b", build("b"))
+    assert built == ["a", "b", "c", "b"] and (cache.hits, cache.misses) == (2, 4)
