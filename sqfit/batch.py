@@ -249,9 +249,6 @@ class _GroupQueue:
     def __bool__(self):
         return any(self._q.values())
 
-    def put(self, task, group):
-        self._q.setdefault(group, []).insert(0, task)
-
     def take(self, prefer, busy):
         """``(task, group)``: from ``prefer`` if it has tasks left, else from
         the first group not in ``busy``, else from the largest group."""
@@ -269,8 +266,9 @@ def _local_outcomes(tasks, workers, fn=fit_sample, groups=None) -> Iterator[dict
     flight.  ``groups`` (one key per task, the sample's category) keeps each
     worker on one group at a time (:class:`_GroupQueue`).  A worker that dies
     (a crash, the out-of-memory killer) breaks the pool: a new one is started
-    and the samples in flight are retried once; a sample that breaks it twice
-    is reported as failed."""
+    and the samples that were in flight are retried, one at a time so that
+    an innocent sample cannot die beside the culprit again; a sample that
+    breaks the pool twice is reported as failed."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -281,15 +279,21 @@ def _local_outcomes(tasks, workers, fn=fit_sample, groups=None) -> Iterator[dict
     tasks = list(tasks)
     queue = _GroupQueue(tasks, groups if groups is not None else range(len(tasks)))
     crashes = {}
+    suspects = []  # samples in flight when a worker died: retried one at a time
     pool = None
     try:
-        while queue:
+        while queue or suspects:
             pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
             running = {}
             freed = [None] * workers  # the groups of the workers that just finished
             try:
-                while queue or running:
-                    while queue and len(running) < workers:
+                while queue or suspects or running:
+                    if suspects:
+                        # alone, so that a sample that kills its worker takes no other sample with it
+                        if not running:
+                            t, g = suspects.pop(0)
+                            running[pool.submit(fn, *t)] = (t, g)
+                    while queue and not suspects and len(running) < workers:
                         # with at most `workers` in flight, the task goes to the worker that just finished
                         t, g = queue.take(freed.pop(0) if freed else None, {g for _, g in running.values()})
                         running[pool.submit(fn, *t)] = (t, g)
@@ -311,7 +315,7 @@ def _local_outcomes(tasks, workers, fn=fit_sample, groups=None) -> Iterator[dict
                                                     "(a crash or the out-of-memory killer)"},
                                "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": platform.node()}}
                     else:
-                        queue.put(t, g)
+                        suspects.append((t, g))
                 log.warning("a worker process died; restarting the pool")
             finally:
                 _stop_pool(pool)

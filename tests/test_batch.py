@@ -242,10 +242,11 @@ def test_a_worker_that_dies_fails_only_its_sample():
     from sqfit.batch import _local_outcomes
 
     tasks = [("root", "test", i, "full", None) for i in ("a", "bad", "b", "c")]
-    outcomes = {o["id"]: o for o in _local_outcomes(tasks, 2, fn=crash_on_bad)}
-    assert set(outcomes) == {"a", "bad", "b", "c"}
-    assert outcomes["bad"]["error"]["kind"] == "worker died"
-    assert all(outcomes[i]["ok"] for i in ("a", "b", "c"))
+    for _ in range(3):  # the samples in flight beside "bad" differ from run to run
+        outcomes = {o["id"]: o for o in _local_outcomes(tasks, 2, fn=crash_on_bad)}
+        assert set(outcomes) == {"a", "bad", "b", "c"}
+        assert outcomes["bad"]["error"]["kind"] == "worker died"
+        assert all(outcomes[i]["ok"] for i in ("a", "b", "c"))
 
 
 def test_group_queue_keeps_a_worker_on_its_category():
@@ -262,5 +263,3 @@ def test_group_queue_keeps_a_worker_on_its_category():
     assert q.take("b", {"a"}) == ("c1", "c")  # b is done: a category nobody has
     assert q.take("c", {"a"}) == ("a3", "a")  # only a is left: share it
     assert not q
-    q.put("a3", "a")  # a retried task goes back to the front of its group
-    assert q and q.take(None, set()) == ("a3", "a")
