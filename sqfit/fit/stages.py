@@ -144,10 +144,13 @@ def _camera_values(obs):
     return {"K": obs.camera.K, "px": [1.0 / obs.scale]}
 
 
-def _keypoint_block(h, values, inputs, K, px, name="keypoints"):
-    kp = inputs.array(name, (17, 3))
+def _keypoint_block(points3d, inputs, K, px, name="keypoints"):
+    """Keypoint residuals of ``points3d`` against the detections given as the
+    input ``name`` (one x, y, confidence row per point) at the scale
+    ``name + "_sigma"``, times ``px``."""
+    kp = inputs.array(name, (len(points3d), 3))
     sigma = inputs.array(f"{name}_sigma", (1,))[0]
-    return [r * px for r in terms.keypoint_residuals(terms.human_keypoints_3d(h, values), K, kp, sigma)]
+    return [r * px for r in terms.keypoint_residuals(points3d, K, kp, sigma)]
 
 
 #: Contour points of the coverage terms (fixed-size inputs, padded): the
@@ -212,7 +215,8 @@ def fit_human(h, obs, opts):
     yaws = (0.0, math.pi, 0.5 * math.pi, -0.5 * math.pi) if opts.human_flip else (0.0,)
     rigid_kp = [i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose"]
     QA = _subset_problem(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
-    probA = problem("A", QA, lambda v, inp, K, px: {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px))})
+    probA = problem("A", QA, lambda v, inp, K, px: {
+        "keypoints": (w.keypoints, _keypoint_block(terms.human_keypoints_3d(h, v), inp, K, px))})
     probA = probA.bind(**cam, fixed=_fixed(QA), keypoints=np.where(np.isin(np.arange(17), rigid_kp)[:, None], kp, 0.0),
                        keypoints_sigma=[wide])
     loA, hiA = QA.bounds()
@@ -230,8 +234,9 @@ def fit_human(h, obs, opts):
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names}
     best = None
     QB = _subset_problem(starts[0][2], free)
-    probB = problem("B", QB, lambda v, inp, K, px: {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px)),
-                                                    "pose_prior": (4 * w.human_pose_prior, prior_block(v))})
+    probB = problem("B", QB, lambda v, inp, K, px: {
+        "keypoints": (w.keypoints, _keypoint_block(terms.human_keypoints_3d(h, v), inp, K, px)),
+        "pose_prior": (4 * w.human_pose_prior, prior_block(v))})
     probB = probB.bind(**cam, fixed=_fixed(QB), keypoints=kp, keypoints_sigma=[wide])
     loB, hiB = QB.bounds()
     for _, yaw, Q in starts[:2]:  # one problem, two starting points
@@ -253,7 +258,7 @@ def fit_human(h, obs, opts):
 
         def blocks_c(v, inp, K, px):
             samples = terms.primitive_samples(h.pose_values(v).raw)
-            out = {"keypoints": (w.keypoints, _keypoint_block(h, v, inp, K, px)),
+            out = {"keypoints": (w.keypoints, _keypoint_block(terms.human_keypoints_3d(h, v), inp, K, px)),
                    "pose_prior": (w.human_pose_prior, prior_block(v)),
                    "human_silhouette": (w.human_silhouette, terms.silhouette_residuals(
                        samples, K, inp.map("allowed"), w.silhouette_sigma_px))}
@@ -451,9 +456,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             vh = _open(Qh, x[no:], inputs, "fixed_human")
             kp3 = terms.human_keypoints_3d(h, vh)
             if use["keypoints"]:
-                kp = inputs.array("keypoints", (17, 3))
-                sigma = inputs.array("keypoints_sigma", (1,))[0]
-                blocks["keypoints"] = (w.keypoints, [r * px for r in terms.keypoint_residuals(kp3, K, kp, sigma)])
+                blocks["keypoints"] = (w.keypoints, _keypoint_block(kp3, inputs, K, px))
             if use["hoi"]:
                 R_obj = matrix_from_axis_angle(ca.vertcat(vo["rot_x"], vo["rot_y"], vo["rot_z"]))
                 centres = terms.object_part_centres(t, vo)
@@ -470,10 +473,8 @@ def fit_joint(h, ph, t, po, obs, opts, search):
                     terms.primitive_samples(raw_o, coarse=True), raw_h) + terms.interpenetration_residuals(
                     terms.primitive_samples(raw_h, coarse=True), raw_o))
         if use["object_keypoints"]:
-            okp = inputs.array("object_keypoints", (len(t.parts), 3))
-            sigma = inputs.array("object_keypoints_sigma", (1,))[0]
-            blocks["object_keypoints"] = (max(w.object_keypoints, 1.0), terms.keypoint_residuals(
-                terms.object_part_centres(t, vo), K, okp, sigma))
+            blocks["object_keypoints"] = (max(w.object_keypoints, 1.0), _keypoint_block(
+                terms.object_part_centres(t, vo), inputs, K, 1.0, "object_keypoints"))
         return LeastSquares(x, blocks, inputs)
 
     key = ("joint", t.fingerprint, h.fingerprint, _structure(Qo), _structure(Qh) if Qh is not None else None, w,

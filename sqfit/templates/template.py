@@ -13,6 +13,7 @@ radians in memory; prismatic limits are metres.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -229,15 +230,13 @@ class Template:
         raw = fk(self, values)
         return PosedModel(self, values, raw, params if x is None or not _symbolic(x) else None)
 
-    @property
+    @functools.cached_property
     def fingerprint(self) -> str:
         """A digest of the template's data: equal for equal templates (the
         key of problems built on it)."""
-        if not hasattr(self, "_fingerprint"):
-            import hashlib
+        import hashlib
 
-            self._fingerprint = hashlib.sha1(json.dumps(self.data, sort_keys=True).encode()).hexdigest()
-        return self._fingerprint
+        return hashlib.sha1(json.dumps(self.data, sort_keys=True).encode()).hexdigest()
 
     def pose_values(self, values: dict) -> "PosedModel":
         """The posed model for named values (numbers or CasADi expressions:
