@@ -24,7 +24,13 @@ def main(argv=None):
     ap.add_argument("--variant", default="full")
     ap.add_argument("--no-single", action="store_true",
                     help="skip the 1-worker run (to compare the 2-worker pool with Dask on a longer batch)")
+    ap.add_argument("--no-malloc-trim", action="store_true",
+                    help="start the Dask workers without the nannies' MALLOC_TRIM_THRESHOLD_=65536")
     args = ap.parse_args(argv)
+    if args.no_malloc_trim:
+        import dask
+
+        dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 2**40})
     from distributed import LocalCluster
 
     from sqfit.batch import run_batch
