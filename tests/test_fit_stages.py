@@ -109,6 +109,31 @@ def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     assert not r.success and "depth diverged" in r.message and r.human is None
 
 
+def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
+    """A human stage that ends 1 m too deep: the joint stage's keypoints
+    pull the person back, but only as far as its bounds around the human
+    stage's root (a tenth of the depth plus 5 cm), so the object's terms can
+    never drag the person away."""
+    s = make_scene("drawer", 2, 77, 128)
+    real = stages.fit_human
+    seen = {}
+
+    def deeper(*a, **k):
+        Q, info, terms = real(*a, **k)
+        Q.set("tz", Q["tz"].value + 1.0)
+        seen.update({ax: Q[ax].value for ax in ("tx", "ty", "tz")})
+        return Q, info, terms
+
+    monkeypatch.setattr(stages, "fit_human", deeper)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    assert r.success
+    tz = r.human.params["tz"].value
+    radius = stages.NEAR_ROOT_DEPTH_FRACTION * seen["tz"] + 0.05
+    assert seen["tz"] - radius - 1e-6 <= tz < seen["tz"] - 0.5 * radius  # pulled back, as far as allowed
+    for ax in ("tx", "ty"):
+        assert abs(r.human.params[ax].value - seen[ax]) <= radius + 1e-6
+
+
 def _parts_term_only(search):
     """Switch the search's silhouette and coverage off: only the part term
     (and nothing else) can move the joint."""

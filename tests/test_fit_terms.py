@@ -349,6 +349,48 @@ def test_reach_term_alone_brings_a_far_object_within_reach():
     assert d <= terms.REACH_M + 0.01
 
 
+def _solve_rotation(blocks_fn, r0):
+    """Least squares on a rotation vector alone; returns the solution."""
+    from sqfit.geometry.rotations import matrix_from_axis_angle
+
+    x = ca.SX.sym("x", 3)
+    prob = LeastSquares(x, blocks_fn(matrix_from_axis_angle(x)))
+    xv, info = prob.solve(np.asarray(r0, float), np.full(3, -4.0), np.full(3, 4.0), 200)
+    return matrix_from_axis_angle(xv), prob
+
+
+def test_level_term_is_zero_without_roll_and_alone_removes_a_roll():
+    from sqfit.geometry.rotations import matrix_from_axis_angle
+    from sqfit.layout import yaw
+
+    # an upright person seen by a level camera, at any yaw and elevation
+    upright = matrix_from_axis_angle([np.pi, 0, 0])
+    for a, e in ((0.3, 0.0), (2.0, 0.4), (-1.0, -0.2)):
+        R = matrix_from_axis_angle([e, 0, 0]) @ upright @ yaw(a)
+        assert abs(terms.level_residuals(R)[0]) < 1e-12
+    rolled = matrix_from_axis_angle([0, 0, 0.3]) @ upright @ yaw(0.7)
+    assert terms.level_residuals(rolled)[0] == pytest.approx(np.sin(0.3), rel=1e-6)
+    from sqfit.geometry.rotations import axis_angle_from_matrix
+
+    R, prob = _solve_rotation(lambda R: {"level": (1.0, terms.level_residuals(R))}, axis_angle_from_matrix(rolled))
+    assert prob.terms(axis_angle_from_matrix(rolled))["level"] > 0.05
+    assert abs((R @ [0, 1, 0])[0]) < 1e-4
+
+
+def test_shared_up_term_alone_tilts_an_object_onto_the_persons_floor():
+    from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+
+    R_h = matrix_from_axis_angle([np.pi + 0.2, 0, 0])  # a person, camera looking down 0.2 rad
+    tilted = matrix_from_axis_angle([0.25, 0.1, -0.2]) @ R_h
+    assert np.allclose(terms.shared_up_residuals(R_h, R_h), 0)
+    r = np.asarray(terms.shared_up_residuals(R_h, tilted))
+    up_a, up_b = R_h[:, 1], tilted[:, 1]
+    assert np.linalg.norm(r) == pytest.approx(np.linalg.norm(up_a - up_b))
+    R, prob = _solve_rotation(lambda R: {"up": (1.0, terms.shared_up_residuals(R_h, R))},
+                              axis_angle_from_matrix(tilted))
+    assert np.degrees(np.arccos(np.clip(R[:, 1] @ R_h[:, 1], -1, 1))) < 0.05
+
+
 def test_problem_cache_keeps_the_most_recently_used():
     from sqfit.fit.problem import ProblemCache
 

@@ -29,7 +29,10 @@ class Weights:
     # and the reach term with it, per (0.2 m beyond 0.5 m from both wrists)^2
     contact_joint: float = 500.0  # joint stage: the same, metres^2 (Geman-McClure, scale 0.3 m)
     reach_joint: float = 50.0  # joint stage: contact categories, per (0.2 m beyond 0.5 m from both wrists)^2
-    floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
+    floor: float = 2.0  # object search, floor-standing objects: root height above the person's floor, metres^2
+    floor_joint: float = 20.0  # joint stage: the same (the floor moves with the person's root), metres^2
+    level_camera: float = 300.0  # a level camera: image-x component of the human's (and a standing object's) up axis
+    shared_up: float = 300.0  # joint stage, floor-standing objects: the human's and the object's up axes agree
 
 
 @dataclass(frozen=True)

@@ -156,7 +156,10 @@ class ObjectSearch:
             out["front"] = float(np.linalg.norm(e) - f @ e)
         if self.floor_prior is not None:
             p0, up, h0, a_y, _ = self.floor_prior
-            h = float((np.asarray(z[3:6]) - p0) @ up)
+            # both stand on the floor: its normal is the mean of the person's
+            # and the hypothesis' up axes
+            up = up + matrix_from_axis_angle(z[:3])[:, 1]
+            h = float((np.asarray(z[3:6]) - p0) @ up) / max(float(np.linalg.norm(up)), 1e-9)
             out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
         if self.contact_prior is not None:
             wrists, _ = self.contact_prior

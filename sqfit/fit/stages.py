@@ -114,6 +114,17 @@ def _torso_init(h, obs):
     return obs.camera.rays(c[None])[0] * z
 
 
+def _root_matrix(values):
+    """The root rotation of named (symbolic) values."""
+    return matrix_from_axis_angle(ca.vertcat(values["rot_x"], values["rot_y"], values["rot_z"]))
+
+
+def stands_on_floor(t):
+    """True for an object that stands on the person's floor (it has a support
+    height and is not carried)."""
+    return t.data.get("support_height") is not None and t.interaction != "hold"
+
+
 def _open(Q, x, inputs, name):
     """Named values of ``Q``: the varying ones from ``x``, the fixed ones
     from the input ``name``, so one built problem serves any fixed values."""
@@ -343,7 +354,7 @@ def fit_object(t, obs, opts, rng, human_params=None):
     if human_params is not None and opts.use_hoi and stats and stats.get("contact") and opts.weights.contact > 0:
         search.contact_prior = (wrists_from_human(human_params), opts.weights.contact)
     sup = t.data.get("support_height")
-    if human_params is not None and sup is not None and opts.weights.floor > 0:
+    if human_params is not None and stands_on_floor(t) and opts.weights.floor > 0:
         search.floor_prior = (*floor_from_human(human_params), float(sup),
                               float(np.abs(t.root.matrix @ t.root.size)[1]), opts.weights.floor)
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
@@ -393,6 +404,24 @@ def fit_object(t, obs, opts, rng, human_params=None):
 
 # --------------------------------------------------------------------------
 # joint
+#: Joint stage: the human's root stays this near its own stage's solution
+#: (a fraction of its depth for the translation, radians for the rotation
+#: vector), so that the object's terms refine the person but cannot drag it
+#: away from its keypoints (unbounded, a diverged root went to 135 m).
+NEAR_ROOT_DEPTH_FRACTION = 0.1
+NEAR_ROOT_RAD = 0.35
+
+
+def _near_root(Q):
+    """Bounds of ``Q``'s varying root parameters near their current values."""
+    lo, hi = Q.bounds()
+    z = abs(Q["tz"].value)
+    for k, p in enumerate(q for q in Q if q.vary):
+        r = NEAR_ROOT_DEPTH_FRACTION * z + 0.05 if p.name in ("tx", "ty", "tz") else NEAR_ROOT_RAD
+        lo[k], hi[k] = max(lo[k], p.value - r), min(hi[k], p.value + r)
+    return lo, hi
+
+
 def fit_joint(h, ph, t, po, obs, opts, search):
     """Refine object pose, size and joints together with the human's root."""
     t0 = time.perf_counter()
@@ -414,7 +443,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     use = {
         "coverage": bool(len(contour)),
         "parts": labels is not None and w.parts > 0 and opts.use_parts,
-        "floor": ph is not None and sup is not None and w.floor > 0,
+        "floor": Qh is not None and stands_on_floor(t) and w.floor_joint > 0,
+        "shared_up": Qh is not None and stands_on_floor(t) and w.shared_up > 0,
+        "level": w.level_camera > 0,
         "keypoints": Qh is not None and obs.keypoints is not None,
         "hoi": Qh is not None and opts.use_hoi and bool(stats) and w.hoi > 0,
         "object_keypoints": opts.use_object_keypoints and obs.object_keypoints is not None,
@@ -444,24 +475,36 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             for i in range(len(t.parts)):
                 pres += terms.silhouette_residuals([samples_o[i]], K, inputs.map(f"part{i}"))
             blocks["parts"] = (w.parts * 0.05, pres)
-        if use["floor"]:
-            # floor-standing objects: the root's height above the person's floor
-            p0, up = inputs.array("floor_point", (3,)), inputs.array("floor_up", (3,))
-            a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
-            h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
-            blocks["floor"] = (w.floor, [sum((vo[f"t{a}"] - p0[k]) * up[k] for k, a in enumerate("xyz")) - h_exp])
         blocks["scale_prior"] = (w.scale_prior * 10.0, terms.scale_prior_residuals(
             [ca.log(vo[f"{t.root.name}.{a}"]) for a in ("sx", "sy", "sz")]))
+        R_o = _root_matrix(vo)
+        if use["level"] and stands_on_floor(t):
+            blocks["object_level"] = (w.level_camera, terms.level_residuals(R_o))
         if Qh is not None:
             vh = _open(Qh, x[no:], inputs, "fixed_human")
             kp3 = terms.human_keypoints_3d(h, vh)
+            R_h = _root_matrix(vh)
+            if use["level"]:
+                blocks["level"] = (w.level_camera, terms.level_residuals(R_h))
+            if use["shared_up"]:
+                blocks["shared_up"] = (w.shared_up, terms.shared_up_residuals(R_h, R_o))
+            if use["floor"]:
+                # the root's height above the floor under the person's feet;
+                # the floor moves with the person's root (its point is given
+                # in the root's frame)
+                local = inputs.array("floor_local", (3,))
+                t_h = ca.vertcat(vh["tx"], vh["ty"], vh["tz"])
+                p0 = t_h + R_h @ ca.vertcat(*local)
+                up = 0.5 * (R_h[:, 1] + R_o[:, 1])  # the two agree through shared_up
+                a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
+                h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
+                blocks["floor"] = (w.floor_joint, [sum((vo[f"t{a}"] - p0[k]) * up[k] for k, a in enumerate("xyz")) - h_exp])
             if use["keypoints"]:
                 blocks["keypoints"] = (w.keypoints, _keypoint_block(kp3, inputs, K, px))
             if use["hoi"]:
-                R_obj = matrix_from_axis_angle(ca.vertcat(vo["rot_x"], vo["rot_y"], vo["rot_z"]))
                 centres = terms.object_part_centres(t, vo)
                 gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
-                blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_obj, stats["direction"], gate))
+                blocks["hoi"] = (w.hoi, terms.hoi_residuals(kp3, centres, R_o, stats["direction"], gate))
             if use["contact"]:
                 wr = [kp3[i] for i in WRISTS]
                 d = terms.contact_distance(wr, raw_o)
@@ -490,7 +533,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             maps[f"part{i}"] = (observe.outside_distance(region | (hum if hum is not None else False)) / obs.scale
                                 if region.any() else np.zeros(labels.shape))
     if use["floor"]:
-        values["floor_point"], values["floor_up"] = floor_from_human(ph)
+        p0, _ = floor_from_human(ph)
+        R_h0 = matrix_from_axis_angle([ph[f"rot_{a}"].value for a in "xyz"])
+        values["floor_local"] = R_h0.T @ (p0 - np.array([ph[f"t{a}"].value for a in "xyz"]))
     if Qh is not None:
         values["fixed_human"] = _fixed(Qh)
     if use["keypoints"]:
@@ -498,8 +543,9 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     if use["object_keypoints"]:
         values.update(object_keypoints=obs.object_keypoints, object_keypoints_sigma=[w.keypoint_sigma_px * obs.scale])
     prob = PROBLEMS.get(key, build).bind(maps=maps, **values)
-    lo = np.r_[Qo.bounds()[0], Qh.bounds()[0] if Qh is not None else []]
-    hi = np.r_[Qo.bounds()[1], Qh.bounds()[1] if Qh is not None else []]
+    lo_h, hi_h = _near_root(Qh) if Qh is not None else ([], [])
+    lo = np.r_[Qo.bounds()[0], lo_h]
+    hi = np.r_[Qo.bounds()[1], hi_h]
     x0 = np.r_[Qo.vector(), Qh.vector() if Qh is not None else []]
     before = prob.terms(x0)
     xv, inf = prob.solve(x0, lo, hi, opts.ipopt_iterations)

@@ -136,6 +136,22 @@ def scale_prior_residuals(log_scales):
     return list(log_scales)
 
 
+def level_residuals(R):
+    """Level camera: the image-x component of the model's up axis ``R e_y``
+    (zero when the camera has no roll, as for most photographs; the camera
+    frame has x right, y down)."""
+    ops = ops_for(R)
+    return [ops.entry(R, 0, 1)]
+
+
+def shared_up_residuals(R_a, R_b):
+    """Two models standing on one floor share the world's up direction:
+    ``R_a e_y - R_b e_y`` (three residuals, about the sine of the angle
+    between the two up axes)."""
+    ops = ops_for(R_a, R_b)
+    return [ops.entry(R_a, k, 1) - ops.entry(R_b, k, 1) for k in range(3)]
+
+
 def hoi_residuals(kp3d, centres, R_obj, expected, gate):
     """The paper's HOI term: ``1 - cos(v_ij, v_hat_ij)`` with ``v_ij`` from
     human keypoint i to object part centre j, ``v_hat`` the expected direction
