@@ -8,7 +8,7 @@ import pytest
 import sqfit
 from sqfit import Camera
 from sqfit.fit import terms
-from sqfit.fit.problem import Inputs, LeastSquares, bilinear, dt_lookup
+from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
 from sqfit.observe import outside_distance
 from sqfit.render import render
 
@@ -389,6 +389,28 @@ def test_shared_up_term_alone_tilts_an_object_onto_the_persons_floor():
     R, prob = _solve_rotation(lambda R: {"up": (1.0, terms.shared_up_residuals(R_h, R))},
                               axis_angle_from_matrix(tilted))
     assert np.degrees(np.arccos(np.clip(R[:, 1] @ R_h[:, 1], -1, 1))) < 0.05
+
+
+def test_dense_evaluator_matches_casadi_and_keeps_threads_apart():
+    from concurrent.futures import ThreadPoolExecutor
+
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
+    r = ca.vertcat(ca.sin(x[0]) * p[0], x[1] * x[2] + p[1], ca.exp(x[2]))
+    f = ca.Function("f", [x, p], [ca.densify(r), ca.densify(ca.jacobian(r, x))])
+    ev = DenseEvaluator(f)
+    rng = np.random.default_rng(0)
+    args = [(rng.normal(size=3), rng.normal(size=2)) for _ in range(64)]
+    for xv, pv in args[:4]:
+        a, J = ev(xv, pv)
+        ra, rJ = f(xv, pv)
+        assert np.array_equal(a, np.asarray(ra)) and np.array_equal(J, np.asarray(rJ))
+    first = ev(*args[0])[1]
+    ev(*args[1])
+    assert np.array_equal(first, np.asarray(f(*args[0])[1]))  # a result is a copy, not the buffer
+    with ThreadPoolExecutor(4) as pool:
+        outs = list(pool.map(lambda a: ev(*a), args))
+    for (xv, pv), (a, J) in zip(args, outs):
+        assert np.array_equal(J, np.asarray(f(xv, pv)[1]))
 
 
 def test_problem_cache_keeps_the_most_recently_used():

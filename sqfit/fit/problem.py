@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import threading
 import time
 from collections import OrderedDict
 
@@ -113,6 +114,40 @@ class Inputs:
         return np.concatenate(out) if out else np.zeros(0)
 
 
+class DenseEvaluator:
+    """Calls a CasADi function of dense outputs writing straight into numpy
+    arrays (``Function.buffer``).  Converting a returned ``DM`` to numpy costs
+    far more than the evaluation itself (about 4 ms against 0.1-0.4 ms for a
+    900 x 50 Jacobian); the values are the same to the bit.  Returns one
+    array, or a tuple for several outputs.  One buffer per thread, since a
+    worker may run two fits at once on one cached problem."""
+
+    def __init__(self, f):
+        self.f = f
+        self.shapes = [f.size_out(i) for i in range(f.n_out())]
+        self._local = threading.local()
+
+    def __getstate__(self):
+        return {"f": self.f}
+
+    def __setstate__(self, state):
+        self.__init__(state["f"])
+
+    def __call__(self, *args):
+        loc = self._local
+        if not hasattr(loc, "buf"):
+            loc.buf, loc.ev = self.f.buffer()
+            loc.out = [np.zeros(shape, order="F") for shape in self.shapes]
+            for i, o in enumerate(loc.out):
+                loc.buf.set_res(i, memoryview(o.reshape(-1, order="F")))
+        keep = [np.ascontiguousarray(a, dtype=float).ravel() for a in args]
+        for i, a in enumerate(keep):
+            loc.buf.set_arg(i, memoryview(a))
+        loc.ev()
+        outs = [o.copy() for o in loc.out]
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+
 class LeastSquares:
     """``min_x sum_k w_k |r_k(x)|^2`` subject to bounds.
 
@@ -148,11 +183,11 @@ class LeastSquares:
         for name, U, _, _ in lk:
             self._groups.append((name, slice(s0, s0 + U.numel())))
             s0 += U.numel()
-        self.fr = ca.Function("r", [x, p, lin], [r])
-        self.fJ = ca.Function("J", [x, p, lin], [ca.jacobian(r, x)])
+        self.fr = DenseEvaluator(ca.Function("r", [x, p, lin], [ca.densify(r)]))
+        self.fJ = DenseEvaluator(ca.Function("J", [x, p, lin], [ca.densify(ca.jacobian(r, x))]))
         if lk:
-            self.fuv = ca.Function("uv", [x, p], [ca.vertcat(*[U for _, U, _, _ in lk]),
-                                                 ca.vertcat(*[V for _, _, V, _ in lk])])
+            self.fuv = DenseEvaluator(ca.Function("uv", [x, p], [ca.densify(ca.vertcat(*[U for _, U, _, _ in lk])),
+                                                                ca.densify(ca.vertcat(*[V for _, _, V, _ in lk]))]))
         self._p = None if (inp.arrays or lk) else np.zeros(0)
         self._maps = {}
         self._last = (None, None)
@@ -190,10 +225,10 @@ class LeastSquares:
 
     # evaluation ---------------------------------------------------------------
     def residuals(self, xv):
-        return np.asarray(self.fr(xv, *self._params(xv))).ravel()
+        return self.fr(xv, *self._params(xv)).ravel()
 
     def jacobian(self, xv):
-        return np.asarray(self.fJ(xv, *self._params(xv)))
+        return self.fJ(xv, *self._params(xv))
 
     def terms(self, xv):
         """Sum of weighted squared residuals per term."""

@@ -125,6 +125,14 @@ def stands_on_floor(t):
     return t.data.get("support_height") is not None and t.interaction != "hold"
 
 
+def _restore_vary(Q, template):
+    """Give ``Q`` the template's free/fixed flags again (after a stage that
+    freed only some parameters)."""
+    default = template.parameters()
+    for p in list(Q):
+        Q.set(p.name, vary=default[p.name].vary)
+
+
 def _open(Q, x, inputs, name):
     """Named values of ``Q``: the varying ones from ``x``, the fixed ones
     from the input ``name``, so one built problem serves any fixed values."""
@@ -287,8 +295,7 @@ def fit_human(h, obs, opts):
         xv, inf = probC.solve(Q.vector(), lo, hi, opts.ipopt_iterations)
         info["evaluations"] += inf["evaluations"]
         Q, tv = Q.updated(xv), probC.terms(xv)
-    for p in list(Q):
-        Q.set(p.name, vary=h.parameters()[p.name].vary)
+    _restore_vary(Q, h)
     check_depth(Q, "human")
     info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
     return Q, info, tv
@@ -555,10 +562,8 @@ def fit_joint(h, ph, t, po, obs, opts, search):
             po2.set(f"{p.name}.{a}", po2[f"{t.root.name}.{a}"].value, clip=True)
     ph2 = Qh.updated(xv[no:]) if Qh is not None else None
     if ph2 is not None:
-        for p in list(ph2):
-            ph2.set(p.name, vary=h.parameters()[p.name].vary)
-    for p in list(po2):
-        po2.set(p.name, vary=t.parameters()[p.name].vary)
+        _restore_vary(ph2, h)
+    _restore_vary(po2, t)
     check_depth(po2, "object (joint stage)")
     if ph2 is not None:
         check_depth(ph2, "human (joint stage)")
