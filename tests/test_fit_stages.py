@@ -134,6 +134,31 @@ def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
         assert abs(r.human.params[ax].value - seen[ax]) <= radius + 1e-6
 
 
+def test_near_prior_keeps_a_watched_object_within_the_persons_reach():
+    """A laptop the person watches, mostly hidden behind them, looks the same
+    small and far away: the near prior (non-contact categories) costs nothing
+    at the true place and grows once the laptop is beyond its radius."""
+    s = make_scene("laptop", 1, 77, 128)
+    t = sqfit.load_template("laptop")
+    P = t.parameters()
+    for k, v in s.gt["object"]["parameters"].items():
+        P.set(k, v)
+    h = sqfit.load_template("human")
+    H = h.parameters()
+    for k, v in s.gt["human"]["parameters"].items():
+        H.set(k, v, clip=True)
+    stats = stages.hoi_statistics()["laptop"]
+    assert not stats["contact"]
+    search = ObjectSearch(t, s.camera, s.gt_masks["object"], s.gt_masks["human"], base_params=P)
+    search.near_prior = (stages.keypoints_from_human(H), stages.near_radius(stats), 1.0)
+    z = search.z_from_params(P)
+    assert search.loss_terms(z)[0]["near"] == 0.0
+    far = z.copy()
+    far[3:6] *= 2.5  # along the same ray: the same place in the image, smaller
+    assert search.loss_terms(far)[0]["near"] > 25.0
+    assert search.loss(far) > search.loss(z) + 20.0
+
+
 def _parts_term_only(search):
     """Switch the search's silhouette and coverage off: only the part term
     (and nothing else) can move the joint."""

@@ -56,6 +56,7 @@ class ObjectSearch:
         self.front_prior = None  # (R_human, expected front in the human frame, weight)
         self.floor_prior = None  # (floor point, up direction, expected root height, half height, weight)
         self.contact_prior = None  # (wrists (2, 3) of the fitted human, weight)
+        self.near_prior = None  # (keypoints (17, 3) of the fitted human, radius in metres, weight)
 
     # z <-> parameters --------------------------------------------------------
     def bounds(self):
@@ -167,6 +168,9 @@ class ObjectSearch:
             r = terms.contact_residuals(wrists, raw, distance=d)[0]
             out["contact"] = float(r / terms.CONTACT_SIGMA_M) ** 2  # in [0, 1)
             out["reach"] = float(terms.reach_residuals(wrists, raw, distance=d)[0]) ** 2
+        if self.near_prior is not None:
+            kp, radius, _ = self.near_prior
+            out["near"] = float(terms.reach_residuals(kp, raw, reach=radius)[0]) ** 2
         return out, lab
 
     def loss(self, z):
@@ -174,7 +178,8 @@ class ObjectSearch:
         v = (self._image_part(values) + self.w_scale * values["scale"]
              + (self.front_prior[2] * values["front"] if self.front_prior is not None else 0.0)
              + (self.floor_prior[4] * values["floor"] if self.floor_prior is not None else 0.0)
-             + (self.contact_prior[1] * (values["contact"] + values["reach"]) if self.contact_prior is not None else 0.0))
+             + (self.contact_prior[1] * (values["contact"] + values["reach"]) if self.contact_prior is not None else 0.0)
+             + (self.near_prior[2] * values["near"] if self.near_prior is not None else 0.0))
         self.evals += 1
         if v < self.best[0]:
             self.best = (v, np.array(z, float))

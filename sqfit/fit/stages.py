@@ -317,6 +317,24 @@ def floor_from_human(ph):
 WRISTS = (COCO17.index("left_wrist"), COCO17.index("right_wrist"))
 
 
+#: Near: an object of a non-contact category (the person watches it) lies
+#: within this many times its training scenes' median wrist-to-surface
+#: distance of the nearest keypoint (the statistics keep only the median;
+#: the watched laptops of the benchmark stand 0.7-1.6 m from the person,
+#: median 0.92 m to the wrist).
+NEAR_FACTOR = 2.0
+
+
+def near_radius(stats):
+    """The radius (metres) of the near term for a category's HOI statistics."""
+    return NEAR_FACTOR * float(stats["wrist_to_surface_m"])
+
+
+def keypoints_from_human(ph):
+    """The fitted human's 17 keypoints (17, 3), camera frame."""
+    return np.asarray(terms.human_keypoints_3d(_human_template(), ph.values()), float).reshape(17, 3)
+
+
 def wrists_from_human(ph):
     """The fitted human's two wrists (2, 3), camera frame."""
     kp = terms.human_keypoints_3d(_human_template(), ph.values())
@@ -360,6 +378,8 @@ def fit_object(t, obs, opts, rng, human_params=None):
         search.front_prior = (Rh, np.asarray(stats["front_in_human"]), 0.1 * opts.weights.hoi)
     if human_params is not None and opts.use_hoi and stats and stats.get("contact") and opts.weights.contact > 0:
         search.contact_prior = (wrists_from_human(human_params), opts.weights.contact)
+    if human_params is not None and opts.use_hoi and stats and not stats.get("contact") and opts.weights.contact > 0:
+        search.near_prior = (keypoints_from_human(human_params), near_radius(stats), opts.weights.contact)
     sup = t.data.get("support_height")
     if human_params is not None and stands_on_floor(t) and opts.weights.floor > 0:
         search.floor_prior = (*floor_from_human(human_params), float(sup),
@@ -367,6 +387,13 @@ def fit_object(t, obs, opts, rng, human_params=None):
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
     hand_starts = []
+    if search.near_prior is not None:
+        # an object the person attends to is near the person: start at the
+        # depth of the keypoint nearest the mask too
+        c, ray, _ = search.mask_geometry
+        kp = search.near_prior[0]
+        near = kp[np.argmin(np.linalg.norm(obs.camera.project(kp) - c, axis=1))]
+        hand_starts.append(ray * (near[2] / ray[2]))
     if search.contact_prior is not None:
         # a held object is at the depth of the hand: start there too
         c, ray, _ = search.mask_geometry
@@ -458,6 +485,8 @@ def fit_joint(h, ph, t, po, obs, opts, search):
         "object_keypoints": opts.use_object_keypoints and obs.object_keypoints is not None,
     }
     use["contact"] = use["hoi"] and bool(stats.get("contact")) and w.contact_joint > 0
+    use["near"] = (Qh is not None and opts.use_hoi and bool(stats) and not stats.get("contact")
+                   and w.reach_joint > 0)
     use["interpenetration"] = Qh is not None and w.interpenetration > 0
 
     def build():
@@ -517,6 +546,8 @@ def fit_joint(h, ph, t, po, obs, opts, search):
                 d = terms.contact_distance(wr, raw_o)
                 blocks["contact"] = (w.contact_joint, terms.contact_residuals(wr, raw_o, distance=d))
                 blocks["reach"] = (w.reach_joint, terms.reach_residuals(wr, raw_o, distance=d))
+            if use["near"]:
+                blocks["near"] = (w.reach_joint, terms.reach_residuals(kp3, raw_o, reach=near_radius(stats)))
             if use["interpenetration"]:
                 raw_h = h.pose_values(vh).raw
                 blocks["interpenetration"] = (w.interpenetration, terms.interpenetration_residuals(
