@@ -159,6 +159,28 @@ def test_near_prior_keeps_a_watched_object_within_the_persons_reach():
     assert search.loss(far) > search.loss(z) + 20.0
 
 
+def test_floor_prior_is_zero_on_the_persons_floor_and_grows_above_it():
+    """A refrigerator standing on the floor under the person's feet: the
+    search's floor prior is zero there (to the sampling of the feet) and
+    grows as the square of its height above or below that floor."""
+    s, t, P = clean_object_scene("refrigerator", 1)
+    assert stages.stands_on_floor(t) and not stages.stands_on_floor(sqfit.load_template("cardboard"))
+    h = sqfit.load_template("human")
+    H = h.parameters()
+    for k, v in s.gt["human"]["parameters"].items():
+        H.set(k, v, clip=True)
+    search = ObjectSearch(t, s.camera, s.gt_masks["object"], s.gt_masks["human"], base_params=P)
+    p0, up = stages.floor_from_human(H)
+    a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
+    search.floor_prior = (p0, up, float(t.data["support_height"]), a_y, 1.0)
+    z = search.z_from_params(P)
+    assert search.loss_terms(z)[0]["floor"] < 0.02**2
+    for dh in (0.2, -0.3):
+        lifted = z.copy()
+        lifted[3:6] += dh * up
+        assert search.loss_terms(lifted)[0]["floor"] == pytest.approx(dh**2, abs=0.02)
+
+
 def _parts_term_only(search):
     """Switch the search's silhouette and coverage off: only the part term
     (and nothing else) can move the joint."""
