@@ -12,6 +12,7 @@ to docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -26,11 +27,17 @@ def main(argv=None):
                     help="skip the 1-worker run (to compare the 2-worker pool with Dask on a longer batch)")
     ap.add_argument("--no-malloc-trim", action="store_true",
                     help="start the Dask workers without the nannies' MALLOC_TRIM_THRESHOLD_=65536")
+    ap.add_argument("--no-worker-profile", action="store_true",
+                    help="start the Dask workers without their statistical profiler (a stack sample every 10 ms)")
     args = ap.parse_args(argv)
-    if args.no_malloc_trim:
-        import dask
+    import dask
 
+    if args.no_malloc_trim:
         dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 2**40})
+    if args.no_worker_profile:
+        # the workers are new processes: they read the configuration from the environment
+        os.environ["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"] = "False"
+        dask.config.set({"distributed.worker.profile.enabled": False})
     from distributed import LocalCluster
 
     from sqfit.batch import run_batch
