@@ -151,15 +151,16 @@ class ObjectSearch:
             known = self.obj & (self.part_labels > 0)
             out["parts"] = np.count_nonzero(known & (lab != self.part_labels)) / self.n_obj
         out["scale"] = float(np.sum(np.asarray(z[6:9]) ** 2))
+        R = None if self.front_prior is None and self.floor_prior is None else matrix_from_axis_angle(z[:3])
         if self.front_prior is not None:
             Rh, e, _ = self.front_prior
-            f = Rh.T @ matrix_from_axis_angle(z[:3]) @ np.array([0.0, 0.0, 1.0])
+            f = Rh.T @ R @ np.array([0.0, 0.0, 1.0])
             out["front"] = float(np.linalg.norm(e) - f @ e)
         if self.floor_prior is not None:
             p0, up, h0, a_y, _ = self.floor_prior
             # both stand on the floor: its normal is the mean of the person's
             # and the hypothesis' up axes
-            up = up + matrix_from_axis_angle(z[:3])[:, 1]
+            up = up + R[:, 1]
             h = float((np.asarray(z[3:6]) - p0) @ up) / max(float(np.linalg.norm(up)), 1e-9)
             out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
         if self.contact_prior is not None:

@@ -337,8 +337,7 @@ def keypoints_from_human(ph):
 
 def wrists_from_human(ph):
     """The fitted human's two wrists (2, 3), camera frame."""
-    kp = terms.human_keypoints_3d(_human_template(), ph.values())
-    return np.array([kp[i] for i in WRISTS], float)
+    return keypoints_from_human(ph)[list(WRISTS)]
 
 
 @lru_cache(maxsize=1)
@@ -387,19 +386,15 @@ def fit_object(t, obs, opts, rng, human_params=None):
     edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
     hand_starts = []
-    if search.near_prior is not None:
-        # an object the person attends to is near the person: start at the
-        # depth of the keypoint nearest the mask too
-        c, ray, _ = search.mask_geometry
-        kp = search.near_prior[0]
-        near = kp[np.argmin(np.linalg.norm(obs.camera.project(kp) - c, axis=1))]
-        hand_starts.append(ray * (near[2] / ray[2]))
-    if search.contact_prior is not None:
-        # a held object is at the depth of the hand: start there too
-        c, ray, _ = search.mask_geometry
-        wr = search.contact_prior[0]
-        near = wr[np.argmin(np.linalg.norm(obs.camera.project(wr) - c, axis=1))]
-        hand_starts.append(ray * (near[2] / ray[2]))
+    # an object the person attends to is near them (at the depth of the
+    # keypoint nearest the mask), a held one at the depth of the hand: start
+    # there too
+    for prior in (search.near_prior, search.contact_prior):
+        if prior is not None:
+            c, ray, _ = search.mask_geometry
+            pts = prior[0]
+            near = pts[np.argmin(np.linalg.norm(obs.camera.project(pts) - c, axis=1))]
+            hand_starts.append(ray * (near[2] / ray[2]))
     for R in rotation_hypotheses(opts.yaw_hypotheses, opts.elevation_hypotheses):
         for start in [initial_translation(search, R), *hand_starts]:
             z = search.initial_z(R, start)
