@@ -116,9 +116,8 @@ class Inputs:
 
 class DenseEvaluator:
     """Calls a CasADi function of dense outputs writing straight into numpy
-    arrays (``Function.buffer``).  Converting a returned ``DM`` to numpy costs
-    far more than the evaluation itself (about 4 ms against 0.1-0.4 ms for a
-    900 x 50 Jacobian); the values are the same to the bit.  Returns one
+    arrays (``Function.buffer``), the same values to the bit as converting a
+    returned ``DM``, which is slower (benchmarks/bench_problems.py).  Returns one
     array, or a tuple for several outputs.  One buffer per thread, since a
     worker may run two fits at once on one cached problem."""
 
