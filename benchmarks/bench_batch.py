@@ -5,7 +5,7 @@ with 2 worker processes, on the same samples; peak memory per worker.
     python benchmarks/bench_batch.py /tmp/sqfit-bench256
 
 Each configuration fits every test sample into a fresh results folder
-(``sqfit.batch.run_batch``, the code behind ``sqfit batch``); the figures go
+(``sqfit.cli.batch.run_batch``, the code behind ``sqfit batch``); the figures go
 to docs/benchmarks.md.
 """
 
@@ -40,7 +40,7 @@ def main(argv=None):
         dask.config.set({"distributed.worker.profile.enabled": False})
     from distributed import LocalCluster
 
-    from sqfit.batch import run_batch
+    from sqfit.cli.batch import run_batch
 
     tmp = Path(tempfile.mkdtemp(prefix="sqfit-bench-batch-"))
     rows = []

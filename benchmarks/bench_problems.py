@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 import sqfit
-from sqfit.batch import sample_inputs
+from sqfit.cli.batch import sample_inputs
 from sqfit.fit.problem import PROBLEMS
 
 

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from sqfit import Camera
-from sqfit.demo import scene_params
+from sqfit.render.pictures import scene_params
 from sqfit.render import render, render_labels, scene_arrays
 
 

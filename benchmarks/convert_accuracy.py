@@ -13,7 +13,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from sqfit.convert import fit_mesh
+from sqfit.templates.convert import fit_mesh
 
 SHAPES = {
     "box 0.4 x 0.2 x 0.1": lambda: trimesh.creation.box((0.4, 0.2, 0.1)),

@@ -4,10 +4,11 @@ one RGB image by classical optimisation."""
 __version__ = "0.1.0"
 
 from .geometry.camera import Camera
-from .primitive import Superquadric
+from .geometry.primitive import Superquadric
 from .templates.articulated import Parameter, Parameters
 from .templates.template import Template, categories, load_template
-from . import datasets, metrics
+from . import datasets
+from .evaluation import metrics
 from .fit import FitOptions, FitResult, fit
 
 __all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",

@@ -14,11 +14,11 @@ import time
 import numpy as np
 import pytest
 
-from sqfit.batch import ERROR, completed_ids, fit_sample, run_batch
+from sqfit.cli.batch import ERROR, completed_ids, fit_sample, run_batch
 from sqfit.cli.main import main
 
 # a cheap fit: the batch machinery is under test here, not the fit's accuracy
-FAST = dict(yaw_hypotheses=4, keep_hypotheses=1, search_evals=40, ipopt_iterations=10, human_flip=False,
+FAST = dict(yaw_hypotheses=4, keep_hypotheses=1, search_evals=40, max_nfev=10, human_flip=False,
             joint_stage=False)
 FAST_ARGS = [a for k, v in FAST.items() for a in ("--option", f"{k}={json.dumps(v)}")]
 
@@ -211,9 +211,9 @@ def test_fit_cli_writes_result_glb_and_overlay(dataset, tmp_path):
 
 
 def test_per_category_selection_and_common_samples(finished, tmp_path):
-    from sqfit.batch import select_ids
+    from sqfit.cli.batch import select_ids
     from sqfit.datasets.format import Dataset
-    from sqfit.report import evaluate
+    from sqfit.evaluation.report import evaluate
 
     ds, out, _ = finished
     assert select_ids(Dataset(ds), per_category=1) == ["laptop_0000", "door_0000"]
@@ -239,7 +239,7 @@ def crash_on_bad(root, split, sample_id, variant, options):
 
 
 def test_a_worker_that_dies_fails_only_its_sample():
-    from sqfit.batch import _local_outcomes
+    from sqfit.cli.batch import _local_outcomes
 
     tasks = [("root", "test", i, "full", None) for i in ("a", "bad", "b", "c")]
     for _ in range(3):  # the samples in flight beside "bad" differ from run to run
@@ -252,7 +252,7 @@ def test_a_worker_that_dies_fails_only_its_sample():
 def test_group_queue_keeps_a_worker_on_its_category():
     """The next task goes to the category of the worker that just finished
     while it has samples left, then to a category nobody works on."""
-    from sqfit.batch import _GroupQueue
+    from sqfit.cli.batch import _GroupQueue
 
     q = _GroupQueue(["a1", "a2", "a3", "b1", "b2", "c1"], ["a", "a", "a", "b", "b", "c"])
     t1, g1 = q.take(None, set())

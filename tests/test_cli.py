@@ -33,7 +33,7 @@ def test_render_and_demo_write_pictures(tmp_path):
 
     img = cv2.imread(str(out))
     assert img.shape == (64, 64, 3) and img.std() > 1  # something was drawn
-    from sqfit.demo import run_demo
+    from sqfit.cli.demo import run_demo
 
     paths, table = run_demo(tmp_path / "demo", size=64, ids=["laptop_0001"])
     assert "| laptop_0001 | yes |" in table

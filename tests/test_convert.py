@@ -7,7 +7,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from sqfit.convert import fit_mesh, fit_superquadric, segment_by_groups, segment_by_skin_weights, urdf_to_template
+from sqfit.templates.convert import fit_mesh, fit_superquadric, segment_by_groups, segment_by_skin_weights, urdf_to_template
 from sqfit.templates.template import Template
 
 

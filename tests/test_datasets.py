@@ -11,10 +11,10 @@ import sqfit
 from sqfit.datasets import DatasetError, load, load_behave_frame
 from sqfit.datasets.corrupt import NoiseModel, corrupt_mask, detect_keypoints
 from sqfit.datasets.synth import make_scene, split_ids, synthesize
-from sqfit.metrics import mask_iou, primitives
-from sqfit.observe import BODY25_TO_COCO17, read_keypoints
+from sqfit.evaluation.metrics import mask_iou, primitives
+from sqfit.observe.readers import BODY25_TO_COCO17, read_keypoints
 from sqfit.render import render
-from sqfit.sample import sample_path
+from sqfit.datasets.sample import sample_path
 
 
 @pytest.fixture(scope="module")

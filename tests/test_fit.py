@@ -10,8 +10,8 @@ import sqfit
 from sqfit.datasets.synth import make_scene
 from sqfit.fit import FitOptions, FitResult
 from sqfit.fit import stages
-from sqfit.metrics import evaluate_sample
-from sqfit.sample import sample_path
+from sqfit.evaluation.metrics import evaluate_sample
+from sqfit.datasets.sample import sample_path
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from sqfit.fit import FitOptions, stages
 from sqfit.fit.api import check_inputs
 from sqfit.fit.search import ObjectSearch
 from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
-from sqfit.observe import iuv_proxy_labels
+from sqfit.observe.maps import iuv_proxy_labels
 
 
 def test_iuv_proxy_follows_the_seam_not_the_hypothesis():
@@ -194,7 +194,7 @@ SCENES = [(c, i) for c in ("microwave", "refrigerator", "laptop", "oven") for i 
 def _part_term_errors(use_proxy):
     """Final joint error (degrees) of the part term alone, from the joint
     23 degrees off (both ways for GT part masks), over SCENES."""
-    from sqfit.observe import image_edges
+    from sqfit.observe.maps import image_edges
 
     errs = []
     for cat, idx in SCENES:

@@ -9,7 +9,7 @@ import sqfit
 from sqfit import Camera
 from sqfit.fit import terms
 from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
-from sqfit.observe import outside_distance
+from sqfit.observe.maps import outside_distance
 from sqfit.render import render
 
 
@@ -241,7 +241,7 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
     nothing; a model too small (too far) for its mask leaves them uncovered.
     With a chunk of the mask lost, the robust silhouette and the coverage
     together bring a start 0.8 m too far back to the person."""
-    from sqfit.observe import contour_points
+    from sqfit.observe.maps import contour_points
 
     h, P = human
     cam = Camera.default(256, 256)
@@ -361,7 +361,7 @@ def _solve_rotation(blocks_fn, r0):
 
 def test_level_term_is_zero_without_roll_and_alone_removes_a_roll():
     from sqfit.geometry.rotations import matrix_from_axis_angle
-    from sqfit.layout import yaw
+    from sqfit.geometry.placement import yaw
 
     # an upright person seen by a level camera, at any yaw and elevation
     upright = matrix_from_axis_angle([np.pi, 0, 0])

@@ -7,7 +7,7 @@ import pytest
 
 from sqfit import metrics
 from sqfit.geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
-from sqfit.sample import sample_path
+from sqfit.datasets.sample import sample_path
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from sqfit.render import render, render_labels, render_masks, scene_arrays
 def random_scene(rng, size=128):
     """A human beside a random object in a random state, seen from a random
     direction, with a randomly perturbed body pose (no interpenetration)."""
-    from sqfit.demo import scene_params
+    from sqfit.render.pictures import scene_params
 
     cam = Camera.default(size, size)
     cat = categories()[rng.integers(18)]

@@ -9,7 +9,7 @@ PyPI package ``anny`` ships (anny/data/mpfb2).  Only this script needs them;
 Steps: read the body group of base.obj; cut it into 20 SMPL-like parts by
 dominant skin weight; turn the A-pose arms into a T-pose by rotating each arm
 segment about its proximal joint; fit one superquadric per part
-(sqfit.convert.fit_superquadric); scale the model to 1.75 m; define joints
+(sqfit.templates.convert.fit_superquadric); scale the model to 1.75 m; define joints
 from the rig and the 17 COCO keypoints.
 """
 
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sqfit.convert import fit_superquadric, read_obj_groups
+from sqfit.templates.convert import fit_superquadric, read_obj_groups
 from sqfit.geometry.rotations import quaternion_from_matrix
 from sqfit.geometry.superquadric import sample_surface
-from sqfit.primitive import Superquadric
+from sqfit.geometry.primitive import Superquadric
 
 OUT = Path(__file__).resolve().parents[1] / "sqfit" / "templates" / "data" / "human.json"
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sqfit.geometry.rotations import matrix_from_axis_angle
-from sqfit.metrics import height_scale
+from sqfit.evaluation.metrics import height_scale
 
 
 def _up(params):

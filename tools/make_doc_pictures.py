@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from sqfit import categories
-from sqfit.demo import iuv_picture, render_template_picture, scene_params
+from sqfit.render.pictures import iuv_picture, render_template_picture, scene_params
 from sqfit.geometry.camera import Camera
 from sqfit.render import render
 

@@ -12,7 +12,7 @@ log = logging.getLogger("sqfit")
 
 
 def _cmd_demo(args) -> int:
-    from ..demo import run_demo
+    from .demo import run_demo
 
     paths, table = run_demo(Path(args.out), size=args.size)
     print(table)
@@ -24,7 +24,7 @@ def _cmd_demo(args) -> int:
 def _cmd_convert(args) -> int:
     import json
 
-    from ..convert import urdf_to_template
+    from ..templates.convert import urdf_to_template
     from ..templates.template import Template
 
     src = Path(args.model)
@@ -50,7 +50,7 @@ def _cmd_convert(args) -> int:
 def _cmd_render(args) -> int:
     import cv2
 
-    from ..demo import render_template_picture
+    from ..render.pictures import render_template_picture
 
     img = render_template_picture(args.template, size=args.size)
     out = Path(args.out)
@@ -118,7 +118,7 @@ def _fit_options(args, parser) -> dict:
 def _cmd_batch(args, parser) -> int:
     import signal
 
-    from ..batch import check_results_folder, existing_results, run_batch
+    from .batch import check_results_folder, existing_results, run_batch
     from ..datasets.format import Dataset, DatasetError
     from ..fit.options import VARIANTS
 
@@ -163,9 +163,9 @@ def _cmd_batch(args, parser) -> int:
 def _cmd_eval(args, parser) -> int:
     import json
 
-    from ..batch import BATCH_FILE
+    from .batch import BATCH_FILE
     from ..datasets.format import Dataset, DatasetError
-    from ..report import evaluate, format_report, make_plots
+    from ..evaluation.report import evaluate, format_report, make_plots
 
     for r in args.results:
         if not Path(r).is_dir():
@@ -206,7 +206,7 @@ def _cmd_fit(args, parser) -> int:
     from ..fit import fit
     from ..fit.options import VARIANTS
     from ..geometry.camera import Camera
-    from ..observe import read_image, read_mask_image
+    from ..observe.readers import read_image, read_mask_image
 
     if args.variant not in VARIANTS:
         parser.error(f"--variant must be one of {', '.join(VARIANTS)}, got {args.variant!r}")
@@ -229,7 +229,7 @@ def _cmd_fit(args, parser) -> int:
         except (ValueError, TypeError, KeyError) as exc:
             raise ValueError(f"--camera {cp} is not a camera JSON (K, width, height): {exc}") from None
     res = fit(image, masks, args.category, args.keypoints, camera, variant=args.variant,
-              id=Path(args.image).stem, **{"seed": args.seed, **options})
+              id=Path(args.image).stem, **options)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(args.image).stem
@@ -333,7 +333,6 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--keypoints", default=None, metavar="K", help="COCO / OpenPose keypoint JSON")
     f.add_argument("--camera", default=None, metavar="J", help="camera JSON with K, width, height")
     f.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
-    f.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     f.add_argument("--out", required=True, metavar="DIR", help="output folder")
     f.add_argument("--option", action="append", metavar="NAME=VALUE",
                    help="a fit option or weight (docs/fitting.md), e.g. hoi=0.5; repeatable")

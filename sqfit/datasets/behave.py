@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from ..geometry.camera import Camera
-from ..observe import read_keypoints, read_mask_image
+from ..observe.readers import read_keypoints, read_mask_image
 from ..templates.template import CATEGORIES
 from .format import DatasetError, Sample
 

@@ -96,7 +96,7 @@ def _read_png(sample, path, flags=cv2.IMREAD_UNCHANGED):
     return img
 
 
-def _read_json(sample, path):
+def read_json(sample, path):
     if not path.exists():
         raise DatasetError(f"sample {sample}: missing file {path.name} ({path})")
     try:
@@ -164,19 +164,19 @@ def read_sample(folder, sample_id=None, with_gt=True) -> Sample:
     for k, m in masks.items():
         if m.shape != image.shape[:2]:
             raise DatasetError(f"sample {sid}: {k}_mask.png has shape {m.shape}, image {image.shape[:2]}")
-    kp = _read_json(sid, folder / "keypoints.json")
+    kp = read_json(sid, folder / "keypoints.json")
     try:
         keypoints = np.asarray(kp["keypoints"], float)
         if keypoints.shape != (17, 3):
             raise ValueError(f"shape {keypoints.shape}")
     except (KeyError, ValueError, TypeError) as exc:
         raise DatasetError(f"sample {sid}: keypoints.json must hold 17 [x, y, c] rows: {exc}") from None
-    cam_d = _read_json(sid, folder / "camera.json")
+    cam_d = read_json(sid, folder / "camera.json")
     try:
         camera = Camera.from_dict(cam_d)
     except (ValueError, TypeError) as exc:
         raise DatasetError(f"sample {sid}: camera.json is invalid: {exc}") from None
-    gt = _read_json(sid, folder / "gt.json") if with_gt else None
+    gt = read_json(sid, folder / "gt.json") if with_gt else None
     category = (gt or {}).get("category") or sid.rsplit("_", 1)[0]
     return Sample(sid, category, image, masks, keypoints, camera, gt, folder)
 
@@ -191,7 +191,7 @@ class Dataset(Sequence):
         meta = self.root / "dataset.json"
         if not meta.exists():
             raise DatasetError(f"{self.root} holds no dataset.json: not a sqfit dataset")
-        self.meta = _read_json("dataset", meta)
+        self.meta = read_json("dataset", meta)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
         sp = self.root / "splits" / f"{split}.txt"
@@ -217,3 +217,26 @@ def load(path, split="test") -> Dataset:
     """The ``split`` ("train" or "test") of a dataset folder as a lazy sequence
     of samples (id, category, image, masks, keypoints, camera, gt)."""
     return Dataset(path, split)
+
+
+# --------------------------------------------------------------------------
+# a results folder (sqfit batch): <id>.json, <id>.error.json and batch.json
+RESULT = ".json"
+ERROR = ".error.json"
+BATCH_FILE = "batch.json"
+
+
+def result_path(out, sample_id) -> Path:
+    return Path(out) / f"{sample_id}{RESULT}"
+
+
+def error_path(out, sample_id) -> Path:
+    return Path(out) / f"{sample_id}{ERROR}"
+
+
+def is_complete(path) -> bool:
+    """True when ``path`` holds a whole result (it parses and names its sample)."""
+    try:
+        return "id" in json.loads(Path(path).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False

@@ -18,20 +18,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import constants
+from ..geometry import constants
 from ..geometry.camera import Camera, look_at
 from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
-from ..ik import reach, wrist_position
-from ..layout import set_root_pose, world_to_camera_pose, yaw as yaw_matrix
+from ..templates.ik import reach, wrist_position
+from ..geometry.placement import set_root_pose, world_to_camera_pose, yaw as yaw_matrix
 from ..render import render, render_masks
-from ..render.fast import _unit_grid
-from ..templates.template import CATEGORIES, Template, _load_json, load_template
+from ..render.fast import unit_grid
+from ..templates.template import CATEGORIES, Template, template_data, load_template
 from . import appearance
 from .corrupt import NoiseModel, corrupt_mask, detect_keypoints
 
 RAD = math.pi / 180.0
 _HUMAN = None
-_GRID = _unit_grid(8, 16)
+_GRID = unit_grid(8, 16)
 
 
 def _human():
@@ -230,7 +230,7 @@ def _hold_pose(obj, po, rng):
 def jittered_template(name, rng, eps_jitter=0.15):
     """The category's template with each part's shape exponents scaled by a
     factor in ``1 +- eps_jitter`` (clipped to the bounds)."""
-    data = copy.deepcopy(_load_json(name))
+    data = copy.deepcopy(template_data(name))
     for p in data["parts"]:
         e = np.asarray(p["eps"]) * rng.uniform(1 - eps_jitter, 1 + eps_jitter, 2)
         p["eps"] = np.clip(e, constants.EPS_MIN, constants.EPS_MAX).tolist()

@@ -35,7 +35,7 @@ class Observations:
 
 def _image(image):
     if isinstance(image, (str, Path)):
-        from ..observe import read_image
+        from ..observe.readers import read_image
 
         return read_image(image)
     img = np.asarray(image)
@@ -84,7 +84,7 @@ def check_inputs(image, masks, category, keypoints=None, camera=None, object_key
     kp = None
     if keypoints is not None:
         if isinstance(keypoints, (str, Path)):
-            from ..observe import read_keypoints
+            from ..observe.readers import read_keypoints
 
             kp = read_keypoints(keypoints)
         else:
@@ -136,7 +136,7 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
         full, mask_only, rigid, no_iuv, no_hoi, obj_kp or oracle_parts.
     options : FitOptions, optional
         Settings and weights; ``**overrides`` replace single fields
-        (``seed=1``, ``hoi=0.5``, ...).
+        (``hoi=0.5``, ``max_nfev=20``, ...).
     object_keypoints : (n_parts, 3) array, optional
         2D object part centres, used only by the obj_kp variant.
 
@@ -150,7 +150,6 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints)
     from . import stages
 
-    rng = np.random.default_rng(opts.seed)
     h, t = load_template("human"), load_template(category)
     result = FitResult(category=category, variant=opts.variant, id=id, image=obs.image, camera=obs.camera)
     ph = po = search = None
@@ -160,7 +159,7 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
             result.stages["human"] = info
             result.terms.update({f"human/{k}": v for k, v in tv.items()})
         if "object" in obs.masks:
-            po, info, search = stages.fit_object(t, obs, opts, rng, ph)
+            po, info, search = stages.fit_object(t, obs, opts, ph)
             result.stages["object"] = info
             result.terms["object/search_loss"] = info["loss"]
             if opts.joint_stage:

@@ -42,12 +42,11 @@ class FitOptions:
 
     variant: str = "full"
     weights: Weights = field(default_factory=Weights)
-    seed: int = 0
     yaw_hypotheses: int = 24  # object rotation hypotheses about the up axis
     elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees
     keep_hypotheses: int = 3  # refined fully
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
-    ipopt_iterations: int = 40  # Gauss-Newton iterations per CasADi least-squares solve
+    max_nfev: int = 40  # residual evaluations per CasADi least-squares solve (scipy's max_nfev)
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
     human_flip: bool = True  # try the 180-degree flipped body orientation too
     joint_stage: bool = True  # refine human and object together after the object search

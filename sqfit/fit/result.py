@@ -105,7 +105,7 @@ class FitResult:
         """Write the fitted human and object as GLB, OBJ or PLY (named parts)."""
         import trimesh
 
-        from ..io import export_scene
+        from ..templates.export import export_scene
 
         scene = trimesh.Scene()
         for m in (self.human, self.object):

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..geometry.camera import look_at
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
-from ..layout import yaw as yaw_matrix
+from ..geometry.placement import yaw as yaw_matrix
 from ..render.fast import render_labels
 from ..render.scene import SceneArrays
 from ..templates.articulated import pose_object
@@ -52,7 +52,6 @@ class ObjectSearch:
         self._base_values = self.P0.values()
         self._part_index = np.arange(len(template.parts))
         self.evals = 0
-        self.best = (math.inf, None)
         self.front_prior = None  # (R_human, expected front in the human frame, weight)
         self.floor_prior = None  # (floor point, up direction, expected root height, half height, weight)
         self.contact_prior = None  # (wrists (2, 3) of the fitted human, weight)
@@ -182,8 +181,6 @@ class ObjectSearch:
              + (self.contact_prior[1] * (values["contact"] + values["reach"]) if self.contact_prior is not None else 0.0)
              + (self.near_prior[2] * values["near"] if self.near_prior is not None else 0.0))
         self.evals += 1
-        if v < self.best[0]:
-            self.best = (v, np.array(z, float))
         return float(v)
 
     def optimise(self, z0, free, max_evals, step=None):

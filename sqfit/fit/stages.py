@@ -25,9 +25,9 @@ from importlib import resources
 import casadi as ca
 import numpy as np
 
-from .. import observe
+from ..observe import maps as evidence
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
-from ..layout import yaw as yaw_matrix
+from ..geometry.placement import yaw as yaw_matrix
 from ..templates.human import COCO17
 from . import terms
 from .problem import PROBLEMS, Inputs, LeastSquares
@@ -66,11 +66,6 @@ def _subset_problem(P, free_names):
     for p in list(Q):
         Q.set(p.name, vary=p.name in free_names and p.max > p.min)
     return Q
-
-
-def _symbolic(Q):
-    n = len(Q.vector())
-    return ca.SX.sym("x", n)
 
 
 # --------------------------------------------------------------------------
@@ -260,7 +255,7 @@ def fit_human(h, obs, opts):
     loB, hiB = QB.bounds()
     for _, yaw, Q in starts[:2]:  # one problem, two starting points
         Q = _subset_problem(Q, free)
-        xv, inf = probB.solve(Q.vector(), loB, hiB, opts.ipopt_iterations)
+        xv, inf = probB.solve(Q.vector(), loB, hiB, opts.max_nfev)
         info["evaluations"] += inf["evaluations"]
         if best is None or inf["cost"] < best[1]["cost"]:
             best = (Q.updated(xv), inf, yaw, probB.terms(xv))
@@ -272,7 +267,7 @@ def fit_human(h, obs, opts):
         # the silhouette alone would favour a person too small for the mask
         # (every sample inside it): the coverage of the mask's contour
         # (away from the object, which may hide the person) balances it
-        contour = observe.contour_points(mask, obs.masks.get("object"), n=N_CONTOUR["human"])
+        contour = evidence.contour_points(mask, obs.masks.get("object"), n=N_CONTOUR["human"])
         coverage = bool(len(contour)) and w.human_coverage > 0
 
         def blocks_c(v, inp, K, px):
@@ -288,11 +283,11 @@ def fit_human(h, obs, opts):
             return out
 
         probC = problem("C", Q, blocks_c, (coverage,))
-        probC = probC.bind(maps={"allowed": observe.outside_distance(allowed) / obs.scale}, **cam, fixed=_fixed(Q),
+        probC = probC.bind(maps={"allowed": evidence.outside_distance(allowed) / obs.scale}, **cam, fixed=_fixed(Q),
                            keypoints=kp, keypoints_sigma=[sigma],
                            **(_contour_values(contour, "contour", N_CONTOUR["human"]) if coverage else {}))
         lo, hi = Q.bounds()
-        xv, inf = probC.solve(Q.vector(), lo, hi, opts.ipopt_iterations)
+        xv, inf = probC.solve(Q.vector(), lo, hi, opts.max_nfev)
         info["evaluations"] += inf["evaluations"]
         Q, tv = Q.updated(xv), probC.terms(xv)
     _restore_vary(Q, h)
@@ -360,7 +355,7 @@ def part_label_map(template, part_masks):
     return lab
 
 
-def fit_object(t, obs, opts, rng, human_params=None):
+def fit_object(t, obs, opts, human_params=None):
     """Search and refine the object; returns ``(params, info, search)``.
 
     With the human fitted and HOI in use, the expected direction of the
@@ -383,7 +378,7 @@ def fit_object(t, obs, opts, rng, human_params=None):
     if human_params is not None and stands_on_floor(t) and opts.weights.floor > 0:
         search.floor_prior = (*floor_from_human(human_params), float(sup),
                               float(np.abs(t.root.matrix @ t.root.size)[1]), opts.weights.floor)
-    edges = observe.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
+    edges = evidence.image_edges(obs.image) if (labels is None and opts.use_iuv) else None
     hyps = []
     hand_starts = []
     # an object the person attends to is near them (at the depth of the
@@ -419,7 +414,7 @@ def fit_object(t, obs, opts, rng, human_params=None):
         # current hypothesis' part layout, then refit the parts against it
         for _ in range(opts.proxy_rounds):
             expected = search.render(best_z)
-            search.part_labels = observe.iuv_proxy_labels(edges, obs.masks["object"], expected)
+            search.part_labels = evidence.iuv_proxy_labels(edges, obs.masks["object"], expected)
             cand = [search.optimise(z, full, opts.search_evals // 2, step=step) for _, z in refined[:2]]
             cand.sort(key=lambda a: a[1])
             best_z, best_v = cand[0]
@@ -457,7 +452,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     w = opts.weights
     hum = obs.masks.get("human")
     allowed = obs.masks["object"] | (hum if hum is not None else False)
-    contour = observe.contour_points(obs.masks["object"], hum, n=N_CONTOUR["object"])
+    contour = evidence.contour_points(obs.masks["object"], hum, n=N_CONTOUR["object"])
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
     if not opts.rigid:
         obj_free |= {f"{p.name}.q" for p in t.leaves}
@@ -555,7 +550,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
 
     key = ("joint", t.fingerprint, h.fingerprint, _structure(Qo), _structure(Qh) if Qh is not None else None, w,
            tuple(sorted(use.items())))
-    maps = {"allowed": observe.outside_distance(allowed) / obs.scale}
+    maps = {"allowed": evidence.outside_distance(allowed) / obs.scale}
     values = {**_camera_values(obs), "fixed_object": _fixed(Qo)}
     if use["coverage"]:
         values.update(_contour_values(contour, "contour", N_CONTOUR["object"]))
@@ -563,7 +558,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
         for i in range(len(t.parts)):
             region = labels == i + 1
             # a part the labels do not show costs nothing (a zero map)
-            maps[f"part{i}"] = (observe.outside_distance(region | (hum if hum is not None else False)) / obs.scale
+            maps[f"part{i}"] = (evidence.outside_distance(region | (hum if hum is not None else False)) / obs.scale
                                 if region.any() else np.zeros(labels.shape))
     if use["floor"]:
         p0, _ = floor_from_human(ph)
@@ -581,7 +576,7 @@ def fit_joint(h, ph, t, po, obs, opts, search):
     hi = np.r_[Qo.bounds()[1], hi_h]
     x0 = np.r_[Qo.vector(), Qh.vector() if Qh is not None else []]
     before = prob.terms(x0)
-    xv, inf = prob.solve(x0, lo, hi, opts.ipopt_iterations)
+    xv, inf = prob.solve(x0, lo, hi, opts.max_nfev)
     po2 = Qo.updated(xv[:no])
     for p in t.leaves:
         for a in ("sx", "sy", "sz"):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import constants
+from . import constants
 from .backend import ops_for
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .. import constants
+from ..geometry import constants
 from ..geometry import superquadric as sq
 from ..geometry.camera import Camera
 from .scene import SceneArrays, scene_arrays
@@ -53,7 +53,7 @@ def inset_convex(polys, d):
     return np.split(P, np.cumsum(sizes)[:-1])
 
 
-def _unit_grid(n_eta, n_omega):
+def unit_grid(n_eta, n_omega):
     """Angles of ``n_eta - 2`` rings of ``n_omega`` samples plus the two poles."""
     eta = np.linspace(-np.pi / 2, np.pi / 2, n_eta)[1:-1]
     omega = np.linspace(-np.pi, np.pi, n_omega, endpoint=False)
@@ -68,7 +68,7 @@ def projected_samples(scene: SceneArrays, camera: Camera, grid=None):
     """Pixel coordinates (m, k, 2) of the sample grid and the depths (m, k)."""
     grid = grid or constants.FAST_RENDER_SAMPLES
     if grid not in _GRID:
-        _GRID[grid] = _unit_grid(*grid)
+        _GRID[grid] = unit_grid(*grid)
     eta, omega = _GRID[grid]
     x, y, z = sq.surface(eta, omega, scene.size, scene.eps, scene.translation, scene.R)
     K = camera.K

@@ -10,11 +10,3 @@ COCO17 = (
 
 #: Left/right partner of each COCO keypoint index (for flips and swaps).
 COCO17_FLIP = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
-
-#: The 20 SMPL-like parts of the human template, parents before children.
-HUMAN_PARTS = (
-    "pelvis", "spine1", "spine2", "spine3", "neck", "head",
-    "left_collar", "right_collar", "left_upper_arm", "right_upper_arm",
-    "left_forearm", "right_forearm", "left_hand", "right_hand",
-    "left_thigh", "right_thigh", "left_shin", "right_shin", "left_foot", "right_foot",
-)

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry.rotations import matrix_from_quaternion
-from ..primitive import Superquadric, check_eps, check_quaternion, check_size
+from ..geometry.primitive import Superquadric, check_eps, check_quaternion, check_size
 from . import articulated
 from .articulated import Parameter, Parameters
 
@@ -315,13 +315,14 @@ class PosedModel:
 
     def export(self, path) -> Path:
         """Write GLB, OBJ or PLY (chosen by the suffix) with named parts."""
-        from ..io import export_scene
+        from .export import export_scene
 
         return export_scene(self.to_trimesh(), path)
 
 
 @lru_cache(maxsize=None)
-def _load_json(name: str) -> dict:
+def template_data(name: str) -> dict:
+    """The stored JSON data of template ``name`` (cached: copy before changing it)."""
     f = resources.files("sqfit.templates").joinpath("data", f"{name}.json")
     return json.loads(f.read_text())
 
@@ -339,7 +340,7 @@ def load_template(name: str) -> Template:
     valid = list(CATEGORIES) + ["human"]
     if not isinstance(name, str) or name not in valid:
         raise ValueError(f"unknown template {name!r}; valid names: {', '.join(valid)}")
-    return Template(_load_json(name))
+    return Template(template_data(name))
 
 
 def template_from_file(path) -> Template:

@@ -1,27 +1,18 @@
-"""``sqfit demo`` and template pictures.
-
-The demo fits a handful of the embedded sample's test scenes with
-:func:`sqfit.fit`, prints the paper's metrics against their ground truth, and
-writes for each scene the image, the observations (masks and keypoints) and
-the fit rendered over the image.
-"""
+"""Pictures of templates, scenes and fits: template renders, IUV maps,
+models drawn over an image and the observations of a sample."""
 
 from __future__ import annotations
 
-import logging
 import math
-import time
-from pathlib import Path
 
 import numpy as np
 
-from . import constants
-from .geometry.camera import Camera, look_at
-from .layout import set_root_pose, world_to_camera_pose, yaw
-from .render import render
-from .templates.template import load_template
-
-log = logging.getLogger(__name__)
+from ..geometry import constants
+from ..geometry.camera import Camera, look_at
+from ..geometry.placement import set_root_pose, world_to_camera_pose, yaw
+from ..geometry.primitive import Superquadric
+from ..templates.template import load_template
+from .exact import render
 
 
 def _object_extent(template):
@@ -91,9 +82,7 @@ def iuv_picture(r):
 def overlay_records(image, camera, records_by_model, alpha=0.5):
     """``image`` with primitive records (``{"human": [...], "object": [...]}``)
     rendered over it, blended with ``alpha``."""
-    from .metrics import primitives
-
-    models = [(1 if k == "human" else 2, primitives(v)) for k, v in records_by_model.items() if v]
+    models = [(1 if k == "human" else 2, [Superquadric.from_record(r) for r in v]) for k, v in records_by_model.items() if v]
     r = render(models, camera)
     out = image.astype(float).copy()
     hit = r.instance > 0
@@ -112,53 +101,3 @@ def observation_picture(sample):
         if c > 0:
             cv2.circle(img, (int(round(x)), int(round(y))), 2, (255, 255, 0), -1)
     return img
-
-
-DEMO_SCENES = ("refrigerator_0001", "laptop_0001", "drawer_0002")
-
-
-def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"):
-    """Fit ``ids`` of the embedded sample's test split.  Returns the written
-    paths and a markdown table of each scene's metrics."""
-    import cv2
-
-    from .datasets import load
-    from .fit import fit
-    from .metrics import evaluate_sample
-    from .sample import sample_path
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    ds = load(dataset or sample_path(), "test")
-    tiles, paths, rows = [], [], []
-    for sid in ids:
-        if sid not in ds.ids:
-            raise ValueError(f"scene {sid!r} is not in the test split of {ds.root}")
-        smp = ds[ds.ids.index(sid)]
-        t0 = time.perf_counter()
-        res = fit(smp.image, smp.masks, smp.category, smp.keypoints, smp.camera, variant=variant, id=smp.id)
-        dt = time.perf_counter() - t0
-        m = evaluate_sample(res.to_dict(), smp.gt, n=4000) if res.success else {}
-        fitted = res.overlay() if res.success else smp.image
-        tile = np.hstack([smp.image, observation_picture(smp), fitted])
-        if size and size != tile.shape[0]:
-            tile = cv2.resize(tile, (3 * size, size), interpolation=cv2.INTER_AREA)
-        tiles.append(tile)
-        p = out / f"{smp.id}.png"
-        cv2.imwrite(str(p), tile[:, :, ::-1])
-        paths.append(p)
-        res.to_json(out / f"{smp.id}.json")
-        paths.append(out / f"{smp.id}.json")
-        f = lambda k: "" if m.get(k) is None else f"{m[k]:.1f}"  # noqa: E731
-        states = ", ".join(f"{k} {np.degrees(v):.0f} deg" if smp.gt["object"]["joint_types"][k] == "revolute"
-                           else f"{k} {100 * v:.0f} cm" for k, v in res.part_states.items())
-        rows.append(f"| {smp.id} | {'yes' if res.success else 'no: ' + res.message} | {f('human_chamfer_cm')} | "
-                    f"{f('object_chamfer_cm')} | {f('rotation_error_deg')} | {f('part_state_error')} | {states} | {dt:.1f} |")
-        log.info("%s fitted in %.1f s", smp.id, dt)
-    table = "\n".join(["| scene | success | human CD (cm) | object CD (cm) | rot. err (deg) | part err "
-                       "| fitted states | seconds |", "|---|---|---|---|---|---|---|---|", *rows]) + "\n"
-    sheet = np.vstack(tiles)
-    p = out / "contact_sheet.png"
-    cv2.imwrite(str(p), sheet[:, :, ::-1])
-    paths.append(p)
-    return paths, table

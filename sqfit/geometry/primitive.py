@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import constants
-from .geometry import superquadric as sq
-from .geometry.backend import is_symbolic
-from .geometry.rotations import matrix_from_quaternion, quaternion_from_matrix
+from . import superquadric as sq
+from .backend import is_symbolic
+from .rotations import matrix_from_quaternion, quaternion_from_matrix
 
 
 def _vector(value, n, name):

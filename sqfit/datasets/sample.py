@@ -9,7 +9,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-_REPO_DATA = Path(__file__).resolve().parents[1] / "data" / "sample"
+_REPO_DATA = Path(__file__).resolve().parents[2] / "data" / "sample"
 
 
 def sample_path() -> Path:

@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import constants
-from .geometry import superquadric as sq
-from .geometry.rotations import (
+from ..geometry import constants
+from ..geometry import superquadric as sq
+from ..geometry.rotations import (
     matrix_from_axis_angle,
     matrix_from_euler_xyz,
     quaternion_from_matrix,
 )
-from .primitive import Superquadric, check_points
+from ..geometry.primitive import Superquadric, check_points
 
 E_LO, E_HI = constants.EPS_MIN, constants.EPS_MAX
 

@@ -15,10 +15,10 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import constants
-from .geometry import superquadric as sq
-from .geometry.rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle_between
-from .primitive import Superquadric
+from ..geometry import constants
+from ..geometry import superquadric as sq
+from ..geometry.rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle_between
+from ..geometry.primitive import Superquadric
 
 #: Surface points per shape for Chamfer distances (as CHORE and the paper).
 CHAMFER_POINTS = 10000

@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from .batch import BATCH_FILE, ERROR, RESULT
-from .datasets.format import Dataset, _read_json
+from ..datasets.format import BATCH_FILE, ERROR, RESULT, Dataset, read_json
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +72,7 @@ def _scores(tasks, workers, progress=False):
     else computed (in a process pool when ``workers`` > 1) and cached."""
     import hashlib
 
-    from .datasets.format import write_json
+    from ..datasets.format import write_json
 
     keys, rows, todo = [], [None] * len(tasks), []
     for k, (rp, gp, n) in enumerate(tasks):
@@ -145,7 +144,7 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, co
     by_label = {}
     for folder, r in records:
         label = r["variant"] if len(seen_variants[r["variant"]]) == 1 else f"{r['variant']} ({Path(folder).name})"
-        gt = _read_json(r["id"], ds.root / "samples" / r["id"] / "gt.json")
+        gt = read_json(r["id"], ds.root / "samples" / r["id"] / "gt.json")
         d = r["data"]
         if r["ok"]:
             row = dict(by_id[(str(folder), r["id"])])
@@ -303,8 +302,8 @@ def _safe(label):
 
 
 def _overlay_grid(best, worst, ds, path, plt, label):
-    from .datasets.format import read_sample
-    from .fit.result import FitResult
+    from ..datasets.format import read_sample
+    from ..fit.result import FitResult
 
     n = len(best)
     fig, axes = plt.subplots(2, n, figsize=(2.6 * n + 0.4, 5.6), squeeze=False)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry.rotations import axis_angle_from_matrix
+from .rotations import axis_angle_from_matrix
 
 
 def set_root_pose(params, R_cam, t_cam, template=None):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from .templates.articulated import human_point
+from .articulated import human_point
 
 
 def wrist_position(template, params, side):

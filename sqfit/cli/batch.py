@@ -32,30 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .datasets.format import Dataset, DatasetError, write_json
+from ..datasets.format import (BATCH_FILE, ERROR, RESULT, Dataset, DatasetError, error_path, is_complete,
+                               result_path, write_json)
 
 log = logging.getLogger(__name__)
 
-RESULT = ".json"
-ERROR = ".error.json"
-BATCH_FILE = "batch.json"
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def result_path(out, sample_id) -> Path:
-    return Path(out) / f"{sample_id}{RESULT}"
-
-
-def error_path(out, sample_id) -> Path:
-    return Path(out) / f"{sample_id}{ERROR}"
-
-
-def is_complete(path) -> bool:
-    """True when ``path`` holds a whole result (it parses and names its sample)."""
-    try:
-        return "id" in json.loads(Path(path).read_text())
-    except (OSError, ValueError, UnicodeDecodeError):
-        return False
 
 
 def completed_ids(out, ids) -> set:
@@ -73,7 +55,7 @@ def sample_inputs(sample, variant):
     seeded by the sample id)."""
     import zlib
 
-    from .datasets.corrupt import detect_object_keypoints
+    from ..datasets.corrupt import detect_object_keypoints
 
     masks = {k: m for k, m in sample.masks.items() if m.any()}
     kw = {}
@@ -117,8 +99,8 @@ def fit_sample(root, split, sample_id, variant="full", options=None) -> dict:
     ``{"id", "ok", "result" (the FitResult dict, or None), "error" (None or
     {"kind", "message", ...}), "run" {...}}``.  Never raises: a missing or
     corrupt file, a failed fit and an exception are all outcomes."""
-    from .datasets.format import read_sample
-    from .fit import fit
+    from ..datasets.format import read_sample
+    from ..fit import fit
 
     t0 = time.perf_counter()
     out = {"id": sample_id, "ok": False, "result": None, "error": None}
@@ -219,7 +201,7 @@ def _write_outcome(out, o, glb=False):
     if o["ok"]:
         d = dict(o["result"], run=o["run"])
         if glb:
-            from .fit.result import FitResult
+            from ..fit.result import FitResult
 
             try:
                 FitResult.from_dict(d).export(Path(out) / f"{sid}.glb")
@@ -398,7 +380,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     turned into one by the CLI) stops the batch after writing every finished
     result; the summary then says ``interrupted``.
     """
-    from .fit.options import VARIANTS
+    from ..fit.options import VARIANTS
 
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
@@ -450,6 +432,6 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
 
 
 def _version():
-    from . import __version__
+    from .. import __version__
 
     return __version__

@@ -1,0 +1,74 @@
+"""Image evidence for the fit: distance transforms, mask contours, image
+edges and the learned-free IUV proxy."""
+
+from __future__ import annotations
+
+import numpy as np
+
+def outside_distance(mask):
+    """Distance (pixels) from each pixel to the nearest pixel of ``mask``
+    (0 inside it): the penalty for model points projecting outside."""
+    import cv2
+
+    m = np.asarray(mask, bool)
+    if not m.any():
+        return np.full(m.shape, float(max(m.shape)), np.float32)
+    return cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3).astype(np.float32)
+
+
+def contour_points(mask, occluder=None, n=32, margin=3):
+    """Up to ``n`` points (x, y) spread evenly along the outer contour of
+    ``mask``, leaving out those within ``margin`` pixels of ``occluder``
+    (there the contour may be the occluder's edge, not the mask's own)."""
+    import cv2
+
+    cs, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cs:
+        return np.zeros((0, 2))
+    pts = np.vstack([c[:, 0, :] for c in cs]).astype(float)
+    if occluder is not None and np.any(occluder):
+        near = cv2.dilate(np.asarray(occluder, np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8)).astype(bool)
+        pts = pts[~near[pts[:, 1].astype(int), pts[:, 0].astype(int)]]
+    if len(pts) > n:
+        pts = pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+    return pts
+
+
+def image_edges(image):
+    """Edge strength in [0, 1] (H, W): Sobel gradient magnitude of the
+    lightly smoothed grey image, the cue for seams between parts."""
+    import cv2
+
+    g = cv2.GaussianBlur(cv2.cvtColor(np.asarray(image, np.uint8), cv2.COLOR_RGB2GRAY), (3, 3), 0.8)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    mag = np.sqrt(gx * gx + gy * gy)
+    return mag / max(float(np.percentile(mag, 99)), 1e-6)
+
+
+def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
+    """The I channel of the learned-free IUV proxy.
+
+    ``expected`` (H, W) int holds the part labels (>= 1, 0 elsewhere) that a
+    pose hypothesis renders.  Each part's expected region, eroded so that its
+    uncertain border is left open, seeds a watershed on the image's edge
+    strength inside the observed object mask: the part boundaries move to the
+    seams and colour edges actually seen in the image, while the template's
+    expected layout decides which region is which part.  Returns labels
+    (H, W) int (0 outside the object mask)."""
+    import cv2
+    from skimage.segmentation import watershed
+
+    m = np.asarray(object_mask, bool)
+    markers = np.zeros(m.shape, np.int32)
+    k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
+    for lab in np.unique(expected):
+        if lab <= 0:
+            continue
+        region = cv2.erode(((expected == lab) & m).astype(np.uint8), k).astype(bool)
+        if not region.any():
+            region = (expected == lab) & m
+        markers[region] = lab
+    if markers.max() == 0:
+        return np.zeros(m.shape, np.int32)
+    return watershed(edges, markers, mask=m).astype(np.int32)
