@@ -129,10 +129,10 @@ def test_contact_term_pulls_a_held_object_to_the_hand():
     wrist = (0.0, 0.0, 2.5 - 0.03)  # on the box's front face
     far_wrist = (5.0, 0.0, 2.5)
     r_touch = terms.contact_residuals([wrist, far_wrist], raw)[0]
-    assert 0.0 <= r_touch < 0.03
+    assert 0.0 <= r_touch < 0.1  # within 3 cm: about d / sigma
     r_near = terms.contact_residuals([(0.0, 0.0, 2.3)], raw)[0]  # 17 cm off
     r_far = terms.contact_residuals([(0.0, 0.0, 0.5)], raw)[0]  # 2 m off
-    assert r_touch < r_near < r_far <= 0.3  # grows with the distance, bounded by sigma
+    assert r_touch < r_near < r_far <= 1.0  # grows with the distance, bounded by 1
     # numpy and CasADi give the same number
     x = ca.SX.sym("x", 3)
     f = ca.Function("f", [x], terms.contact_residuals([(x[0], x[1], x[2])], raw))

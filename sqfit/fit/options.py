@@ -27,7 +27,7 @@ class Weights:
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
     contact: float = 0.5  # object search: a wrist near the object's surface (contact categories), in [0, 1),
     # and the reach term with it, per (0.2 m beyond 0.5 m from both wrists)^2
-    contact_joint: float = 500.0  # joint stage: the same, metres^2 (Geman-McClure, scale 0.3 m)
+    contact_joint: float = 45.0  # joint stage: the same (normalised Geman-McClure, scale 0.3 m)
     reach_joint: float = 50.0  # joint stage: contact categories, per (0.2 m beyond 0.5 m from both wrists)^2
     floor: float = 2.0  # object search, floor-standing objects: root height above the person's floor, metres^2
     floor_joint: float = 20.0  # joint stage: the same (the floor moves with the person's root), metres^2

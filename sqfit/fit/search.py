@@ -157,16 +157,12 @@ class ObjectSearch:
             out["front"] = float(np.linalg.norm(e) - f @ e)
         if self.floor_prior is not None:
             p0, up, h0, a_y, _ = self.floor_prior
-            # both stand on the floor: its normal is the mean of the person's
-            # and the hypothesis' up axes
-            up = up + R[:, 1]
-            h = float((np.asarray(z[3:6]) - p0) @ up) / max(float(np.linalg.norm(up)), 1e-9)
-            out["floor"] = (h - (h0 + a_y * (math.exp(z[7]) - 1.0))) ** 2
+            r = terms.floor_residuals(z[3:6], up, R[:, 1], p0, h0 + a_y * (math.exp(z[7]) - 1.0))[0]
+            out["floor"] = float(r) ** 2
         if self.contact_prior is not None:
             wrists, _ = self.contact_prior
             d = terms.contact_distance(wrists, raw)
-            r = terms.contact_residuals(wrists, raw, distance=d)[0]
-            out["contact"] = float(r / terms.CONTACT_SIGMA_M) ** 2  # in [0, 1)
+            out["contact"] = float(terms.contact_residuals(wrists, raw, distance=d)[0]) ** 2  # in [0, 1)
             out["reach"] = float(terms.reach_residuals(wrists, raw, distance=d)[0]) ** 2
         if self.near_prior is not None:
             kp, radius, _ = self.near_prior

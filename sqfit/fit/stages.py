@@ -521,10 +521,11 @@ def fit_joint(h, ph, t, po, obs, opts, search):
                 local = inputs.array("floor_local", (3,))
                 t_h = ca.vertcat(vh["tx"], vh["ty"], vh["tz"])
                 p0 = t_h + R_h @ ca.vertcat(*local)
-                up = 0.5 * (R_h[:, 1] + R_o[:, 1])  # the two agree through shared_up
                 a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
                 h_exp = float(sup) + a_y * (vo[f"{t.root.name}.sy"] - 1.0)
-                blocks["floor"] = (w.floor_joint, [sum((vo[f"t{a}"] - p0[k]) * up[k] for k, a in enumerate("xyz")) - h_exp])
+                blocks["floor"] = (w.floor_joint, terms.floor_residuals(
+                    [vo[f"t{a}"] for a in "xyz"], [R_h[k, 1] for k in range(3)], [R_o[k, 1] for k in range(3)],
+                    [p0[k] for k in range(3)], h_exp))
             if use["keypoints"]:
                 blocks["keypoints"] = (w.keypoints, _keypoint_block(kp3, inputs, K, px))
             if use["hoi"]:

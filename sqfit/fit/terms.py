@@ -230,13 +230,13 @@ def contact_distance(points, raw, tau=0.03):
 
 def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, distance=None):
     """Contact: the :func:`contact_distance` ``d`` of the wrists ``points`` to
-    the object ``raw`` as one Geman-McClure residual ``sigma * d /
-    sqrt(sigma^2 + d^2)``: quadratic for a hand near the object, bounded by
-    ``sigma^2`` for a scene where nobody touches it.  ``distance`` passes
-    ``d`` when it is already computed."""
+    the object ``raw`` as one normalised Geman-McClure residual ``d /
+    sqrt(sigma^2 + d^2)`` in [0, 1): about ``d / sigma`` for a hand near the
+    object, bounded by 1 for a scene where nobody touches it.  ``distance``
+    passes ``d`` when it is already computed."""
     d = contact_distance(points, raw) if distance is None else distance
     ops = ops_for(d)
-    return [sigma * d / ops.sqrt(sigma**2 + d**2)]
+    return [d / ops.sqrt(sigma**2 + d**2)]
 
 
 def reach_residuals(points, raw, reach=REACH_M, scale=REACH_SCALE_M, distance=None):
@@ -248,6 +248,19 @@ def reach_residuals(points, raw, reach=REACH_M, scale=REACH_SCALE_M, distance=No
     d = contact_distance(points, raw) if distance is None else distance
     ops = ops_for(d)
     return [ops.maximum(d - reach, 0.0) / scale]
+
+
+def floor_residuals(t_object, up_human, up_object, floor_point, expected_height):
+    """Floor: the height (metres) of the object's root ``t_object`` above the
+    floor through ``floor_point`` (under the person's feet), less the height
+    it stands at, ``expected_height``.  Both models stand on that floor, so
+    its normal is the mean of the person's and the object's up axes (three
+    numbers or CasADi expressions each)."""
+    ops = ops_for(*t_object, *up_human, *up_object, *floor_point)
+    n = [up_human[k] + up_object[k] for k in range(3)]
+    norm = ops.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + TINY)
+    h = sum((t_object[k] - floor_point[k]) * n[k] for k in range(3)) / norm
+    return [h - expected_height]
 
 
 def object_part_centres(template, values):
