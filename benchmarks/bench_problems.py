@@ -45,10 +45,10 @@ def main(argv=None):
     print("| problem | residuals x variables | Jacobian SX instructions | ms, into numpy | ms, DM + np.asarray |")
     print("|---|---|---|---|---|")
     rng = np.random.default_rng(0)
-    for key, prob in PROBLEMS._d.items():
+    for key, prob in PROBLEMS.items():
         f = prob.fJ.f
         a = [0.1 * rng.random(f.size1_in(i)) for i in range(f.n_in())]
-        name = f"{key[0]} {key[1]}" if key[0] == "human" else f"{key[0]} ({s.category})"
+        name = key[0] if key[0].startswith("human") else f"{key[0]} ({s.category})"
         shape = prob.fJ.shapes[0]
         print(f"| {name} | {shape[0]} x {shape[1]} | {f.n_instructions():,} | "
               f"{_ms(lambda: prob.fJ(*a)):.2f} | {_ms(lambda: np.asarray(f(*a))):.2f} |")

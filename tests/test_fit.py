@@ -9,7 +9,7 @@ import pytest
 import sqfit
 from sqfit.datasets.synth import make_scene
 from sqfit.fit import FitOptions, FitResult
-from sqfit.fit import stages
+from sqfit.fit import pipeline
 from sqfit.evaluation.metrics import evaluate_sample
 from sqfit.datasets.sample import sample_path
 
@@ -22,7 +22,7 @@ def sample():
 
 def test_bad_input_is_refused_before_any_optimisation(sample, monkeypatch, tmp_path):
     called = []
-    monkeypatch.setattr(stages, "fit_human", lambda *a, **k: called.append(1))
+    monkeypatch.setattr(pipeline, "fit_human", lambda *a, **k: called.append(1))
     img, m, kp = sample.image, sample.masks, sample.keypoints
     cases = [
         (dict(image=img[:, :, 0]), "image"),
@@ -50,15 +50,22 @@ def test_bad_input_is_refused_before_any_optimisation(sample, monkeypatch, tmp_p
     assert called == []
 
 
-def test_a_failure_inside_a_stage_is_a_failed_result(sample, monkeypatch):
-    def boom(*a, **k):
-        raise RuntimeError("solver exploded")
+def test_a_named_failure_is_a_failed_result_and_a_bug_raises(sample, monkeypatch):
+    def diverged(*a, **k):
+        raise pipeline.Diverged("object depth diverged to 77.0 m")
 
-    monkeypatch.setattr(stages, "fit_object", boom)
+    monkeypatch.setattr(pipeline, "fit_object", diverged)
     r = sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera)
-    assert r.success is False and "solver exploded" in r.message
+    assert r.success is False and "depth diverged to 77.0 m" in r.message
     assert r.object is None
     assert json.dumps(r.to_dict())  # still serialisable, no NaN
+
+    def bug(*a, **k):
+        raise KeyError("a programming error")
+
+    monkeypatch.setattr(pipeline, "fit_object", bug)
+    with pytest.raises(KeyError, match="a programming error"):
+        sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera)
 
 
 @pytest.fixture(scope="module")
@@ -129,6 +136,7 @@ def test_object_only_and_human_only_images(sample):
 
 
 def test_variants_switch_terms():
-    assert not FitOptions(variant="mask_only").use_parts and not FitOptions(variant="mask_only").use_hoi
-    assert FitOptions(variant="rigid").rigid and not FitOptions(variant="no_iuv").use_iuv
-    assert not FitOptions(variant="no_hoi").use_hoi and FitOptions(variant="obj_kp").use_object_keypoints
+    flags = lambda v: FitOptions(variant=v).flags  # noqa: E731
+    assert not flags("mask_only").parts and not flags("mask_only").hoi
+    assert flags("rigid").rigid and not flags("no_iuv").iuv
+    assert not flags("no_hoi").hoi and flags("obj_kp").object_keypoints

@@ -7,9 +7,12 @@ import pytest
 
 import sqfit
 from sqfit.datasets.synth import make_scene
-from sqfit.fit import FitOptions, stages
+from sqfit.fit import FitOptions, pipeline, recipes, scene
 from sqfit.fit.api import check_inputs
+from sqfit.fit.context import HumanPose
 from sqfit.fit.search import ObjectSearch
+from sqfit.fit.terms.interaction import near_radius
+from sqfit.fit.terms.priors import stands_on_floor
 from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from sqfit.observe.maps import iuv_proxy_labels
 
@@ -27,6 +30,25 @@ def test_iuv_proxy_follows_the_seam_not_the_hypothesis():
     assert (expected[mask] == truth[mask]).mean() < 0.91
 
 
+IMAGE = ("search_silhouette", "search_coverage", "search_parts")
+
+
+def object_search(t, s, terms=IMAGE, human_mask=None, human=None, stats=None, **weights):
+    """An object search on the scene's exact object mask with the stage
+    table's search terms ``terms`` only."""
+    opts = FitOptions().with_overrides(**weights)
+    uses = [u for u in recipes.stage("object_search").terms if u.term in terms]
+    return ObjectSearch(t, s.camera, s.gt_masks["object"], human_mask, opts, uses, human, stats)
+
+
+def human_pose(s):
+    h = sqfit.load_template("human")
+    H = h.parameters()
+    for k, v in s.gt["human"]["parameters"].items():
+        H.set(k, v, clip=True)
+    return H
+
+
 def clean_object_scene(cat, idx):
     s = make_scene(cat, idx, 77, 160)
     t = sqfit.load_template(cat)
@@ -38,19 +60,22 @@ def clean_object_scene(cat, idx):
 
 def test_object_search_recovers_a_joint_value_and_prefers_the_right_side():
     s, t, P = clean_object_scene("microwave", 2)
-    search = ObjectSearch(t, s.camera, s.gt_masks["object"], None, scale_prior=0.0, base_params=P)
-    z_true = search.z_from_params(P)
+    search = object_search(t, s)
+    sp = search.space
+    z_true = sp.from_params(P)
+    q = sp.names.index(f"{t.leaves[0].name}.q")
     # the root's per-axis scales are those of the GT; leaves follow the root in the search
     z0 = z_true.copy()
-    z0[9] += 0.4 if z_true[9] < 1.0 else -0.4  # the door 23 degrees off
-    z0[3:6] += [0.02, -0.02, 0.05]
-    z, v = search.optimise(z0, list(range(3, 10)), 300)
-    assert abs(z[9] - z_true[9]) < math.radians(8)
+    z0[q] += 0.4 if z_true[q] < 1.0 else -0.4  # the door 23 degrees off
+    z0[sp.indices("translation", "depth")] += [0.02, -0.02, 0.05]
+    z, v = search.optimise(z0, sp.indices("translation", "depth", "log_scale", "joints"), 300)
+    assert abs(z[q] - z_true[q]) < math.radians(8)
     # the flipped object (turned 180 degrees about its up axis) explains the mask worse
-    R = matrix_from_axis_angle(z_true[:3])
+    rot = sp.indices("rotation")
+    R = matrix_from_axis_angle(z_true[rot])
     up = R @ np.array([0.0, 1.0, 0.0])
     flip = z_true.copy()
-    flip[:3] = axis_angle_from_matrix(matrix_from_axis_angle(np.pi * up) @ R)
+    flip[rot] = axis_angle_from_matrix(matrix_from_axis_angle(np.pi * up) @ R)
     assert search.image_loss(z_true) < search.image_loss(flip)
 
 
@@ -60,7 +85,7 @@ def test_human_stage_recovers_depth_from_exact_keypoints():
     obs = check_inputs(s.image, {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}, "drawer", kp,
                        s.camera)
     h = sqfit.load_template("human")
-    P, info, terms = stages.fit_human(h, obs, FitOptions())
+    P, info, terms = pipeline.fit_human(h, obs, FitOptions())
     t_gt = np.array([s.gt["human"]["parameters"][f"t{a}"] for a in "xyz"])
     t_fit = np.array([P[f"t{a}"].value for a in "xyz"])
     assert np.linalg.norm(t_fit - t_gt) < 0.1
@@ -83,7 +108,7 @@ def test_human_stage_with_a_mask_that_lost_a_chunk():
     t_gt = np.array([s.gt["human"]["parameters"][f"t{a}"] for a in "xyz"])
     err = {}
     for name, kw in (("robust", {}), ("plain", {"silhouette_sigma_px": 1e6, "human_coverage": 0.0})):
-        P, info, terms = stages.fit_human(h, obs, FitOptions().with_overrides(**kw))
+        P, info, terms = pipeline.fit_human(h, obs, FitOptions().with_overrides(**kw))
         err[name] = np.linalg.norm(np.array([P[f"t{a}"].value for a in "xyz"]) - t_gt)
         assert ("human_coverage" in terms) == (name == "robust")
     assert err["robust"] < err["plain"]
@@ -93,18 +118,18 @@ def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     h = sqfit.load_template("human")
     P = h.parameters()
     P.set("tz", -5.0)
-    with pytest.raises(stages.Diverged, match="human depth diverged to -5.0 m"):
-        stages.check_depth(P, "human")
+    with pytest.raises(pipeline.Diverged, match="human depth diverged to -5.0 m"):
+        pipeline.check_depth(P, "human", FitOptions())
     s = make_scene("drawer", 2, 77, 96)
-    real = stages.fit_human
+    real = pipeline.fit_human
 
     def behind(*a, **k):
         Q, info, terms = real(*a, **k)
         Q.set("tz", -3.0)
-        stages.check_depth(Q, "human")
+        pipeline.check_depth(Q, "human", FitOptions())
         return Q, info, terms
 
-    monkeypatch.setattr(stages, "fit_human", behind)
+    monkeypatch.setattr(pipeline, "fit_human", behind)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
     assert not r.success and "depth diverged" in r.message and r.human is None
 
@@ -115,7 +140,7 @@ def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
     stage's root (a tenth of the depth plus 5 cm), so the object's terms can
     never drag the person away."""
     s = make_scene("drawer", 2, 77, 128)
-    real = stages.fit_human
+    real = pipeline.fit_human
     seen = {}
 
     def deeper(*a, **k):
@@ -124,11 +149,12 @@ def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
         seen.update({ax: Q[ax].value for ax in ("tx", "ty", "tz")})
         return Q, info, terms
 
-    monkeypatch.setattr(stages, "fit_human", deeper)
+    monkeypatch.setattr(pipeline, "fit_human", deeper)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
     assert r.success
     tz = r.human.params["tz"].value
-    radius = stages.NEAR_ROOT_DEPTH_FRACTION * seen["tz"] + 0.05
+    o = FitOptions()
+    radius = o.joint_root_depth_fraction * seen["tz"] + o.joint_root_slack_m
     assert seen["tz"] - radius - 1e-6 <= tz < seen["tz"] - 0.5 * radius  # pulled back, as far as allowed
     for ax in ("tx", "ty"):
         assert abs(r.human.params[ax].value - seen[ax]) <= radius + 1e-6
@@ -143,20 +169,17 @@ def test_near_prior_keeps_a_watched_object_within_the_persons_reach():
     P = t.parameters()
     for k, v in s.gt["object"]["parameters"].items():
         P.set(k, v)
-    h = sqfit.load_template("human")
-    H = h.parameters()
-    for k, v in s.gt["human"]["parameters"].items():
-        H.set(k, v, clip=True)
-    stats = stages.hoi_statistics()["laptop"]
+    stats = scene.hoi_statistics()["laptop"]
     assert not stats["contact"]
-    search = ObjectSearch(t, s.camera, s.gt_masks["object"], s.gt_masks["human"], base_params=P)
-    search.near_prior = (stages.keypoints_from_human(H), stages.near_radius(stats), 1.0)
-    z = search.z_from_params(P)
-    assert search.loss_terms(z)[0]["near"] == 0.0
+    human = HumanPose(sqfit.load_template("human"), human_pose(s).values())
+    search = object_search(t, s, IMAGE + ("near",), s.gt_masks["human"], human, stats, search_contact=1.0)
+    z = search.space.from_params(P)
+    assert search.loss_terms(z)["near"] == 0.0
     far = z.copy()
-    far[3:6] *= 2.5  # along the same ray: the same place in the image, smaller
-    assert search.loss_terms(far)[0]["near"] > 25.0
+    far[search.space.indices("translation", "depth")] *= 2.5  # along the same ray: the same place in the image, smaller
+    assert search.loss_terms(far)["near"] > 25.0
     assert search.loss(far) > search.loss(z) + 20.0
+    assert near_radius(FitOptions(), stats) == pytest.approx(2 * stats["wrist_to_surface_m"])
 
 
 def test_floor_prior_is_zero_on_the_persons_floor_and_grows_above_it():
@@ -164,28 +187,17 @@ def test_floor_prior_is_zero_on_the_persons_floor_and_grows_above_it():
     search's floor prior is zero there (to the sampling of the feet) and
     grows as the square of its height above or below that floor."""
     s, t, P = clean_object_scene("refrigerator", 1)
-    assert stages.stands_on_floor(t) and not stages.stands_on_floor(sqfit.load_template("cardboard"))
-    h = sqfit.load_template("human")
-    H = h.parameters()
-    for k, v in s.gt["human"]["parameters"].items():
-        H.set(k, v, clip=True)
-    search = ObjectSearch(t, s.camera, s.gt_masks["object"], s.gt_masks["human"], base_params=P)
-    p0, up = stages.floor_from_human(H)
-    a_y = float(np.abs(t.root.matrix @ t.root.size)[1])
-    search.floor_prior = (p0, up, float(t.data["support_height"]), a_y, 1.0)
-    z = search.z_from_params(P)
-    assert search.loss_terms(z)[0]["floor"] < 0.02**2
+    assert stands_on_floor(t) and not stands_on_floor(sqfit.load_template("cardboard"))
+    H = human_pose(s)
+    p0, up = scene.floor_from_human(H)
+    human = HumanPose(sqfit.load_template("human"), H.values(), floor_point=p0)
+    search = object_search(t, s, IMAGE + ("floor",), s.gt_masks["human"], human, search_floor=1.0)
+    z = search.space.from_params(P)
+    assert search.loss_terms(z)["floor"] < 0.02**2
     for dh in (0.2, -0.3):
         lifted = z.copy()
-        lifted[3:6] += dh * up
-        assert search.loss_terms(lifted)[0]["floor"] == pytest.approx(dh**2, abs=0.02)
-
-
-def _parts_term_only(search):
-    """Switch the search's silhouette and coverage off: only the part term
-    (and nothing else) can move the joint."""
-    search.forbidden = np.zeros_like(search.forbidden)
-    search.w_cov = 0.0
+        lifted[search.space.indices("translation", "depth")] += dh * up
+        assert search.loss_terms(lifted)["floor"] == pytest.approx(dh**2, abs=0.02)
 
 
 SCENES = [(c, i) for c in ("microwave", "refrigerator", "laptop", "oven") for i in range(4)]
@@ -201,18 +213,20 @@ def _part_term_errors(use_proxy):
         s, t, P = clean_object_scene(cat, idx)
         lo, hi = t.leaves[0].joint.limits
         for by in ((0.4 if P[f"{t.leaves[0].name}.q"].value < 1.0 else -0.4,) if use_proxy else (0.4, -0.4)):
-            search = ObjectSearch(t, s.camera, s.gt_masks["object"], None, scale_prior=0.0, base_params=P)
-            z_true = search.z_from_params(P)
+            # the part term alone can move the joint (no silhouette, no coverage)
+            search = object_search(t, s, ("search_parts",))
+            sp = search.space
+            z_true = sp.from_params(P)
+            q = sp.names.index(f"{t.leaves[0].name}.q")
             z0 = z_true.copy()
-            z0[9] = np.clip(z_true[9] + by, lo, hi)
+            z0[q] = np.clip(z_true[q] + by, lo, hi)
             if use_proxy:  # seeded by the wrong hypothesis
                 search.part_labels = iuv_proxy_labels(image_edges(s.image), s.gt_masks["object"], search.render(z0))
             else:
                 parts = {k.split("/", 1)[1]: m for k, m in s.gt_masks["parts"].items() if k.startswith("object/")}
-                search.part_labels = stages.part_label_map(t, parts)
-            _parts_term_only(search)
-            z, _ = search.optimise(z0, [9], 100)
-            errs.append(math.degrees(abs(z[9] - z_true[9])))
+                search.part_labels = scene.part_label_map(t, parts)
+            z, _ = search.optimise(z0, [q], 100)
+            errs.append(math.degrees(abs(z[q] - z_true[q])))
     return np.array(errs)
 
 

@@ -7,10 +7,13 @@ import pytest
 
 import sqfit
 from sqfit import Camera
-from sqfit.fit import terms
+from sqfit.fit import FitOptions, terms
 from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
 from sqfit.observe.maps import outside_distance
 from sqfit.render import render
+
+_O = FitOptions()
+SIGMA, REACH, SCALE = _O.contact_sigma_m, _O.reach_m, _O.reach_scale_m
 
 
 @pytest.fixture(scope="module")
@@ -128,19 +131,19 @@ def test_contact_term_pulls_a_held_object_to_the_hand():
     raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
     wrist = (0.0, 0.0, 2.5 - 0.03)  # on the box's front face
     far_wrist = (5.0, 0.0, 2.5)
-    r_touch = terms.contact_residuals([wrist, far_wrist], raw)[0]
+    r_touch = terms.contact_residuals([wrist, far_wrist], raw, SIGMA)[0]
     assert 0.0 <= r_touch < 0.1  # within 3 cm: about d / sigma
-    r_near = terms.contact_residuals([(0.0, 0.0, 2.3)], raw)[0]  # 17 cm off
-    r_far = terms.contact_residuals([(0.0, 0.0, 0.5)], raw)[0]  # 2 m off
+    r_near = terms.contact_residuals([(0.0, 0.0, 2.3)], raw, SIGMA)[0]  # 17 cm off
+    r_far = terms.contact_residuals([(0.0, 0.0, 0.5)], raw, SIGMA)[0]  # 2 m off
     assert r_touch < r_near < r_far <= 1.0  # grows with the distance, bounded by 1
     # numpy and CasADi give the same number
     x = ca.SX.sym("x", 3)
-    f = ca.Function("f", [x], terms.contact_residuals([(x[0], x[1], x[2])], raw))
+    f = ca.Function("f", [x], terms.contact_residuals([(x[0], x[1], x[2])], raw, SIGMA))
     assert float(f([0.0, 0.0, 2.3])) == pytest.approx(r_near, rel=1e-9)
     # a least-squares solve on the contact term alone brings the box back to the hand
     t = ca.SX.sym("t", 3)
     moved = {"b": (box.size, box.eps, t, box.matrix)}
-    prob = LeastSquares(t, {"contact": (1.0, terms.contact_residuals([wrist], moved))})
+    prob = LeastSquares(t, {"contact": (1.0, terms.contact_residuals([wrist], moved, SIGMA))})
     tv, _ = prob.solve(np.array([0.0, 0.0, 2.75]), np.full(3, -10.0), np.full(3, 10.0), 100)
     def gap(t):  # the wrist's distance to the box's front face
         return t[2] - box.size[2] - wrist[2]
@@ -283,14 +286,14 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
 def test_reach_term_is_zero_within_reach_and_unbounded_beyond():
     box = sqfit.Superquadric([0.1, 0.15, 0.03], [0.2, 0.2], [0.0, 0.0, 2.5])
     raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
-    near = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 0.2)], raw)[0]  # 20 cm from the face
+    near = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 0.2)], raw, REACH, SCALE)[0]  # 20 cm from the face
     assert near == 0.0
-    r1 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 1.25)], raw)[0]  # 1.25 m: 1 m beyond reach
-    r2 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 2.25)], raw)[0]
-    assert r1 == pytest.approx(1.0 / terms.REACH_SCALE_M, rel=0.02)
-    assert r2 == pytest.approx(2.0 / terms.REACH_SCALE_M, rel=0.02)
+    r1 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 1.25)], raw, REACH, SCALE)[0]  # 1.25 m: 1 m beyond reach
+    r2 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 2.25)], raw, REACH, SCALE)[0]
+    assert r1 == pytest.approx(1.0 / SCALE, rel=0.02)
+    assert r2 == pytest.approx(2.0 / SCALE, rel=0.02)
     # the nearer wrist counts
-    assert terms.reach_residuals([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw)[0] == 0.0
+    assert terms.reach_residuals([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw, REACH, SCALE)[0] == 0.0
 
 
 def _solve_box_translation(blocks_fn, t0):
@@ -341,12 +344,12 @@ def test_reach_term_alone_brings_a_far_object_within_reach():
 
     def blocks(c):
         raw = {"b": (box.size, box.eps, ca.vertcat(*c), box.matrix)}
-        return {"reach": (1.0, terms.reach_residuals([wrist], raw))}
+        return {"reach": (1.0, terms.reach_residuals([wrist], raw, REACH, SCALE))}
 
     xv, prob = _solve_box_translation(blocks, [0.5, 0.3, 4.5])  # about 2.5 m from the wrist
     assert prob.terms([0.5, 0.3, 4.5])["reach"] > 50
     d = terms.contact_distance([wrist], {"b": (box.size, box.eps, xv, box.matrix)})
-    assert d <= terms.REACH_M + 0.01
+    assert d <= REACH + 0.01
 
 
 def _solve_rotation(blocks_fn, r0):

@@ -264,7 +264,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add = sub.add_parser
     sub.add_parser = lambda *a, **k: _add(*a, parents=[common], **k)
     sub.required = True
+    _add_data_commands(sub)
+    _add_fit_commands(sub)
+    return p
 
+
+def _add_data_commands(sub):
+    """demo, convert, synth and render."""
     d = sub.add_parser("demo", help="run the main job on the embedded sample")
     d.add_argument("--out", default="sqfit-demo", help="output folder (default: %(default)s)")
     d.add_argument("--size", type=int, default=None, help="height of each picture in pixels (default: the sample's)")
@@ -289,6 +295,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite", action="store_true", help="replace a dataset already in OUT")
     s.set_defaults(func=_cmd_synth, parser=s)
 
+    r = sub.add_parser("render", help="render a template (a category or 'human') to a PNG")
+    r.add_argument("template")
+    r.add_argument("--out", required=True, help="PNG to write")
+    r.add_argument("--size", type=int, default=256)
+    r.set_defaults(func=_cmd_render)
+
+
+def _add_fit_commands(sub):
+    """batch, eval and fit."""
     b = sub.add_parser("batch", help="fit a dataset split: one result file per sample, resumable",
                        description="Fit every sample of a split.  Each result is written atomically to "
                                    "RESULTS/<id>.json, a failure to RESULTS/<id>.error.json; --resume "
@@ -337,13 +352,6 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--option", action="append", metavar="NAME=VALUE",
                    help="a fit option or weight (docs/fitting.md), e.g. hoi=0.5; repeatable")
     f.set_defaults(func=_cmd_fit, parser=f)
-
-    r = sub.add_parser("render", help="render a template (a category or 'human') to a PNG")
-    r.add_argument("template")
-    r.add_argument("--out", required=True, help="PNG to write")
-    r.add_argument("--size", type=int, default=256)
-    r.set_defaults(func=_cmd_render)
-    return p
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,9 @@
-"""Fitting: the templates to image evidence by nonlinear least squares."""
+"""Fitting: the templates to image evidence, stage by stage as the table in
+:mod:`sqfit.fit.recipes` says."""
 
 from .api import Observations, check_inputs, fit
-from .options import VARIANTS, FitOptions, Weights
+from .options import FitOptions, Weights
+from .recipes import STAGES, VARIANTS
 from .result import FitResult
 
-__all__ = ["fit", "FitOptions", "Weights", "FitResult", "VARIANTS", "Observations", "check_inputs"]
+__all__ = ["fit", "FitOptions", "Weights", "FitResult", "STAGES", "VARIANTS", "Observations", "check_inputs"]

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import logging
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,9 +11,6 @@ from ..geometry.camera import Camera
 from ..templates.template import CATEGORIES, load_template
 from .options import FitOptions
 from .result import FitResult
-
-log = logging.getLogger(__name__)
-
 
 @dataclass
 class Observations:
@@ -148,46 +143,6 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     """
     opts = (options or FitOptions()).with_overrides(variant=variant, **overrides)
     obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints)
-    from . import stages
+    from . import pipeline
 
-    h, t = load_template("human"), load_template(category)
-    result = FitResult(category=category, variant=opts.variant, id=id, image=obs.image, camera=obs.camera)
-    ph = po = search = None
-    try:
-        if "human" in obs.masks or obs.keypoints is not None:
-            ph, info, tv = stages.fit_human(h, obs, opts)
-            result.stages["human"] = info
-            result.terms.update({f"human/{k}": v for k, v in tv.items()})
-        if "object" in obs.masks:
-            po, info, search = stages.fit_object(t, obs, opts, ph)
-            result.stages["object"] = info
-            result.terms["object/search_loss"] = info["loss"]
-            if opts.joint_stage:
-                ph2, po2, info, tv = stages.fit_joint(h, ph, t, po, obs, opts, search)
-                # the joint stage may trade image evidence for contact and
-                # priors, but not explain the image clearly worse
-                before = search.image_loss(search.z_from_params(po))
-                after = search.image_loss(search.z_from_params(po2))
-                info["image_loss_before"], info["image_loss_after"] = before, after
-                info["accepted"] = bool(after <= 1.1 * before + 0.02)
-                result.stages["joint"] = info
-                result.terms.update({f"joint/{k}": v for k, v in tv.items()})
-                if info["accepted"]:
-                    po, ph = po2, (ph2 if ph2 is not None else ph)
-    except Exception as exc:  # a failure inside a solver is a result, not an exception
-        log.debug("fit failed: %s", traceback.format_exc())
-        result.success, result.message = False, f"{type(exc).__name__}: {exc}"
-    result.human = h.pose(ph) if ph is not None else None
-    result.object = t.pose(po) if po is not None else None
-    bad = [k for k, v in result.terms.items() if not np.isfinite(v)]
-    if bad:
-        result.success, result.message = False, f"non-finite terms {bad}"
-    for m in (result.human, result.object):
-        if m is not None and not all(np.all(np.isfinite(p.translation)) for p in m.primitives.values()):
-            result.success, result.message = False, "non-finite pose"
-            result.human = result.object = None
-    if result.success:
-        failed = [k for k, s in result.stages.items() if not s.get("success", True)]
-        if failed:
-            result.message = f"stages did not converge: {failed}"
-    return result
+    return pipeline.run(obs, opts, category, id=id)

@@ -1,80 +1,110 @@
-"""Every weight and setting of a fit, in one documented place."""
+"""Every weight, bound and tolerance of a fit, in one documented place.
+
+The stage table (:mod:`sqfit.fit.recipes`) names which weight each term of
+each stage takes; the values are here.  A weight multiplies a term's sum of
+squared residuals.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 
-VARIANTS = ("full", "mask_only", "rigid", "no_iuv", "no_hoi", "obj_kp", "oracle_parts")
+from .recipes import VARIANTS
 
 
 @dataclass(frozen=True)
 class Weights:
-    """Weights of the terms (each term's residuals are multiplied by the
-    square root of its weight; the objective is their sum of squares)."""
+    """Weights of the terms, by stage (see the table in docs/fitting.md)."""
 
-    keypoints: float = 1.0  # human 2D keypoints, Geman-McClure, per pixel at 256 px
+    # the human's stages (and the joint stage's keypoints)
+    keypoints: float = 1.0  # 2D keypoints, Geman-McClure, per pixel at 256 px
     keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
+    keypoint_sigma_wide_px: float = 32.0  # the same in the orientation and pose stages (wide basin)
+    human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the relaxed pose, per radian
+    human_pose_prior: float = 2.0  # mask stage: the same, weaker
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
-    silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the silhouette distances at 256 px
+    silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the human's silhouette distances at 256 px
     human_coverage: float = 0.2  # human mask contour points away from the model, per pixel at 256 px
-    human_pose_prior: float = 2.0  # joint angles toward the relaxed pose, per radian
+    # the object search (fractions of the object mask's area, metres for the priors)
+    search_silhouette: float = 1.0  # model pixels outside the object mask that the human does not hide
+    search_coverage: float = 1.0  # object mask pixels the model misses
+    search_parts: float = 1.0  # labelled pixels explained by another part (part masks or the IUV proxy)
+    search_scale_prior: float = 4.0  # (log scale)^2 toward the template's size
+    search_front: float = 0.2  # the object's front against the category's direction from the person
+    search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
+    search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
+    # the joint stage
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
-    object_coverage: float = 1.0  # object mask not covered (search loss only)
-    parts: float = 1.0  # part-mask disagreement (given part masks or the IUV proxy)
-    object_keypoints: float = 0.0  # only with variant obj_kp: object part centres to 2D points
-    scale_prior: float = 4.0  # (log scale)^2 toward the template's real-world size
+    object_coverage: float = 0.05  # object mask contour points away from the model, per pixel at 256 px
+    parts: float = 0.05  # part samples outside their labelled region, per pixel at 256 px
+    object_keypoints: float = 1.0  # variant obj_kp only: object part centres to 2D points
+    scale_prior: float = 40.0  # (log scale)^2 toward the template's size
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
-    contact: float = 0.5  # object search: a wrist near the object's surface (contact categories), in [0, 1),
-    # and the reach term with it, per (0.2 m beyond 0.5 m from both wrists)^2
-    contact_joint: float = 45.0  # joint stage: the same (normalised Geman-McClure, scale 0.3 m)
-    reach_joint: float = 50.0  # joint stage: contact categories, per (0.2 m beyond 0.5 m from both wrists)^2
-    floor: float = 2.0  # object search, floor-standing objects: root height above the person's floor, metres^2
-    floor_joint: float = 20.0  # joint stage: the same (the floor moves with the person's root), metres^2
-    level_camera: float = 300.0  # a level camera: image-x component of the human's (and a standing object's) up axis
-    shared_up: float = 300.0  # joint stage, floor-standing objects: the human's and the object's up axes agree
+    contact: float = 45.0  # contact categories: a wrist on the object (normalised Geman-McClure)^2
+    reach: float = 50.0  # contact categories: reach; watched ones: near, per (0.2 m beyond the radius)^2
+    floor: float = 20.0  # floor-standing objects: root height above the person's floor (moves with the root)
+    level_camera: float = 300.0  # a level camera: image-x component of the up axes
+    shared_up: float = 300.0  # floor-standing objects: the person's and the object's up axes agree
 
 
 @dataclass(frozen=True)
 class FitOptions:
-    """Settings of :func:`sqfit.fit`.  ``variant`` switches terms on or off
-    as the paper's table and ablations do (see docs/fitting.md)."""
+    """Settings of :func:`sqfit.fit`: the variant, the weights, the solvers'
+    budgets, the bounds and the terms' scales.
+
+    ``variant`` switches terms on or off as the paper's table and ablations
+    do (:data:`sqfit.fit.recipes.VARIANTS`).
+    """
 
     variant: str = "full"
     weights: Weights = field(default_factory=Weights)
+    # budgets
+    max_nfev_orientation: int = 30  # residual evaluations of the human's orientation stage, per start
+    max_nfev: int = 40  # residual evaluations per CasADi least-squares solve (scipy's max_nfev)
     yaw_hypotheses: int = 24  # object rotation hypotheses about the up axis
     elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees
     keep_hypotheses: int = 3  # refined fully
+    search_coarse_evals: int = 40  # NLopt evaluations of translation and size per coarse hypothesis
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
-    max_nfev: int = 40  # residual evaluations per CasADi least-squares solve (scipy's max_nfev)
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
     human_flip: bool = True  # try the 180-degree flipped body orientation too
     joint_stage: bool = True  # refine human and object together after the object search
+    # the search's initial steps per parameter group: rotation vector, image-plane
+    # translation, depth (metres), log scale, joint values (radians or metres)
+    search_steps_coarse: tuple = (("rotation", 0.1), ("translation", 0.05), ("depth", 0.2), ("log_scale", 0.1),
+                                  ("joints", 0.2))
+    search_steps: tuple = (("rotation", 0.15), ("translation", 0.03), ("depth", 0.1), ("log_scale", 0.1),
+                           ("joints", 0.3))
+    search_xtol_rel: float = 1e-4  # NLopt's relative parameter tolerance
+    # bounds
+    depth_range: tuple = (0.3, 50.0)  # metres: a root outside it has diverged (a failed fit)
+    search_scale_range: tuple = (0.6, 1.6)  # the search's root scale factors
+    search_translation_m: float = 50.0  # the search's |tx|, |ty| bound; depth within (0.1, 100) m
+    joint_root_depth_fraction: float = 0.1  # joint stage: the human root within this fraction of its depth ...
+    joint_root_slack_m: float = 0.05  # ... plus this, of its own stage's translation
+    joint_root_rad: float = 0.35  # ... and within this of its rotation vector
+    joint_accept_ratio: float = 1.1  # the joint stage is kept if its image loss is at most ratio * before + slack
+    joint_accept_slack: float = 0.02
+    # the terms' scales
+    pose_prior_std_rad: float = 1.0  # the pose prior's spread
+    relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean
+    assumed_height_m: float = 1.6  # the person's height in the mask when there are no keypoints
+    contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
+    reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
+    reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond
+    near_factor: float = 2.0  # near: within this many times the category's median wrist distance
+    contour_points_human: int = 16  # contour points of the coverage terms
+    contour_points_object: int = 32
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
 
-    # which terms a variant uses -------------------------------------------------
     @property
-    def use_parts(self) -> bool:
-        return self.variant not in ("mask_only",)
-
-    @property
-    def use_iuv(self) -> bool:
-        return self.variant not in ("mask_only", "no_iuv", "oracle_parts")
-
-    @property
-    def use_hoi(self) -> bool:
-        return self.variant not in ("mask_only", "no_hoi")
-
-    @property
-    def rigid(self) -> bool:
-        return self.variant == "rigid"
-
-    @property
-    def use_object_keypoints(self) -> bool:
-        return self.variant == "obj_kp"
+    def flags(self):
+        """The variant's switches (:class:`sqfit.fit.recipes.Variant`)."""
+        return VARIANTS[self.variant]
 
     def with_overrides(self, **kw) -> "FitOptions":
         """A copy with options or weights replaced (unknown names raise)."""

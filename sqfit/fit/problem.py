@@ -73,14 +73,17 @@ class Inputs:
 
     def array(self, name, shape):
         """A parameter array: an object array of CasADi scalars of ``shape``
-        that term functions index like numbers."""
-        if name in self.arrays:
-            raise ValueError(f"input {name!r} declared twice")
+        that term functions index like numbers (the same symbols each time a
+        term asks for ``name``)."""
         shape = tuple(int(s) for s in np.atleast_1d(shape)) if np.ndim(shape) else (int(shape),)
-        n = int(np.prod(shape))
-        s = ca.SX.sym(name, n)
-        self.arrays[name] = (s, shape)
-        return np.array([s[k] for k in range(n)], dtype=object).reshape(shape)
+        if name in self.arrays:
+            s, known = self.arrays[name]
+            if known != shape:
+                raise ValueError(f"input {name!r} declared as {known} and as {shape}")
+        else:
+            s = ca.SX.sym(name, int(np.prod(shape)))
+            self.arrays[name] = (s, shape)
+        return np.array([s[k] for k in range(s.numel())], dtype=object).reshape(shape)
 
     def map(self, name):
         """A lookup ``(u, v) -> d`` of the image map given as ``name`` at bind
@@ -112,6 +115,28 @@ class Inputs:
                 raise ValueError(f"input {name!r} must have shape {shape}, got {a.shape}")
             out.append(a.ravel())
         return np.concatenate(out) if out else np.zeros(0)
+
+
+class NumericInputs:
+    """The inputs of a term evaluated on numbers (the search, the posterior,
+    tests): the interface of :class:`Inputs` over given ``values`` and
+    ``maps``."""
+
+    def __init__(self, values=None, maps=None):
+        self.values = dict(values or {})
+        self.maps = dict(maps or {})
+
+    def array(self, name, shape=None):
+        """The value of ``name`` (reshaped to ``shape`` when given)."""
+        try:
+            a = self.values[name]
+        except KeyError:
+            raise KeyError(f"input {name!r} not given; given: {sorted(self.values)}") from None
+        return a if shape is None or a is None else np.asarray(a, float).reshape(shape)
+
+    def map(self, name):
+        """A numeric lookup ``(u, v) -> d`` of the map ``name``."""
+        return dt_lookup(self.maps[name])
 
 
 class DenseEvaluator:
@@ -271,12 +296,16 @@ class ProblemCache:
             self._d.popitem(last=False)
         return value
 
+    def items(self):
+        """``(key, problem)`` pairs, least recently used first."""
+        return list(self._d.items())
+
     def clear(self):
         self._d.clear()
         self.hits = self.misses = 0
 
 
-#: The process-wide cache of built stage problems (:mod:`sqfit.fit.stages`).
+#: The process-wide cache of built stage problems (:mod:`sqfit.fit.pipeline`).
 #: A built problem holds its compiled functions, about 60 MB for a joint
 #: stage: eight of them (the human's three stages and the joint stages of
 #: the last few categories; a batch meets the categories one after another)

@@ -1,15 +1,16 @@
 """Object pose search on the fast silhouette renderer with NLopt.
 
-A compact vector ``z = (rotation vector (3), translation (3), log root scale
-(3), joint values (L))`` describes an object hypothesis (leaves keep the
-root's scale).  The loss compares the fast render with the observed masks:
-model pixels outside the object mask cost unless the human mask covers them
-(the object may be hidden there: occlusion-aware), object-mask pixels the
-model misses cost, and part labels that disagree with the given part masks or
-the IUV proxy cost.  The search tries rotation hypotheses (yaw about the up
-axis, so the front/back flip is among them, at a few camera elevations), fits
-translation and size for each by derivative-free NLopt, and refines the best
-few over all of ``z``.
+The search works on named parameters (:class:`SearchSpace`): the root's
+rotation vector ``rot_*``, translation ``t*``, log scale factors ``log_s*``
+(leaves keep the root's scale) and the leaves' joint values ``<leaf>.q``.
+Its loss is the weighted sum of the registered terms that the stage table
+gives it (:data:`sqfit.fit.recipes.STAGES`, stage ``object_search``): the
+fast render against the masks (occlusion-aware: model pixels the human mask
+covers may be hidden there), the part labels, and the priors from the
+fitted person.  It tries rotation hypotheses (yaw about the up axis, so the
+front/back flip is among them, at a few camera elevations), fits
+translation and size for each by derivative-free NLopt, and refines the
+best few over every parameter.
 """
 
 from __future__ import annotations
@@ -21,93 +22,150 @@ import nlopt
 import numpy as np
 
 from ..geometry.camera import look_at
-from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..geometry.placement import yaw as yaw_matrix
+from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..render.fast import render_labels
 from ..render.scene import SceneArrays
-from ..templates.articulated import pose_object
-from . import terms
+from ..templates.articulated import Parameter, Parameters
+from .context import ObjectPose, TermContext
+from .problem import NumericInputs
+from .terms import TERMS, sum_of_squares
+
+#: The search's image terms (the rest are priors).
+IMAGE_TERMS = ("search_silhouette", "search_coverage", "search_parts")
+_SCALES = ("sx", "sy", "sz")
 
 
-class ObjectSearch:
-    """Loss and optimisation of one object hypothesis vector ``z``."""
+class SearchSpace:
+    """The search's named parameters, their bounds and groups, over one
+    template; ``params`` is a :class:`~sqfit.templates.articulated.Parameters`."""
 
-    def __init__(self, template, camera, obs_object, obs_human, part_labels=None, weights=None,
-                 rigid=False, scale_prior=4.0, base_params=None):
+    def __init__(self, template, options, rigid=False):
         self.t = template
-        self.cam = camera
-        self.obj = np.asarray(obs_object, bool)
-        self.hum = np.zeros_like(self.obj) if obs_human is None else np.asarray(obs_human, bool)
-        # where a model pixel is an error: outside the object mask and not
-        # possibly hidden by the human (computed once, used every evaluation)
-        self.forbidden = ~self.obj & ~self.hum
-        self.n_obj = max(int(self.obj.sum()), 1)
-        self.part_labels = part_labels
-        self.w_parts = 1.0 if weights is None else weights.parts
-        self.w_cov = 1.0 if weights is None else weights.object_coverage
-        self.w_scale = scale_prior
         self.rigid = rigid
-        self.P0 = base_params if base_params is not None else template.parameters()
+        lo_s, hi_s = (math.log(s) for s in options.search_scale_range)
+        T = options.search_translation_m
+        P = Parameters()
+        for a in "xyz":
+            P.add(Parameter(f"rot_{a}", 0.0, -2 * math.pi, 2 * math.pi))
+        P.add(Parameter("tx", 0.0, -T, T))
+        P.add(Parameter("ty", 0.0, -T, T))
+        P.add(Parameter("tz", 1.0, 0.1, 100.0))
+        for a in _SCALES:
+            P.add(Parameter(f"log_{a}", 0.0, lo_s, hi_s))
         self.leaves = [p.name for p in template.leaves]
-        self._base_values = self.P0.values()
-        self._part_index = np.arange(len(template.parts))
-        self.evals = 0
-        self.front_prior = None  # (R_human, expected front in the human frame, weight)
-        self.floor_prior = None  # (floor point, up direction, expected root height, half height, weight)
-        self.contact_prior = None  # (wrists (2, 3) of the fitted human, weight)
-        self.near_prior = None  # (keypoints (17, 3) of the fitted human, radius in metres, weight)
-
-    # z <-> parameters --------------------------------------------------------
-    def bounds(self):
-        lo = [-2 * math.pi] * 3 + [-50.0, -50.0, 0.1] + [math.log(0.6)] * 3
-        hi = [2 * math.pi] * 3 + [50.0, 50.0, 100.0] + [math.log(1.6)] * 3
         for n in self.leaves:
-            lim = self.t.part(n).joint.limits
-            lo.append(lim[0])
-            hi.append(lim[1])
-        return np.array(lo), np.array(hi)
+            j = template.part(n).joint
+            P.add(Parameter(f"{n}.q", j.common, *j.limits, vary=not rigid))
+        self.params = P
+        self.names = P.names(varying_only=False)
+        self.lo = np.array([p.min for p in P])
+        self.hi = np.array([p.max for p in P])
+        group = {"rot_x": "rotation", "rot_y": "rotation", "rot_z": "rotation", "tx": "translation",
+                 "ty": "translation", "tz": "depth", **{f"log_{a}": "log_scale" for a in _SCALES},
+                 **{f"{n}.q": "joints" for n in self.leaves}}
+        self.group_of = [group[n] for n in self.names]
+        self._base_values = template.parameters().values()
 
-    def values(self, z):
-        """Named values of ``z`` for forward kinematics (the fast path of the
-        search; :meth:`params` builds the checked parameter set)."""
+    def indices(self, *groups):
+        """Indices of the parameters in ``groups`` that the search may change."""
+        return [k for k, g in enumerate(self.group_of) if g in groups and not (self.rigid and g == "joints")]
+
+    def steps(self, steps):
+        """Initial steps per parameter from ``((group, step), ...)``."""
+        d = dict(steps)
+        return np.array([d[g] for g in self.group_of])
+
+    def start(self, R, t):
+        """The vector of rotation ``R``, translation ``t``, the template's
+        size and the leaves' common states."""
+        z = np.array([p.value for p in self.params])
+        z[:3] = axis_angle_from_matrix(R)
+        z[3:6] = t
+        z[6:9] = 0.0
+        return z
+
+    def pose_values(self, z):
+        """Named values of ``z`` for forward kinematics (the fast path)."""
         v = dict(self._base_values)
         for k, ax in enumerate("xyz"):
             v[f"rot_{ax}"] = float(z[k])
             v[f"t{ax}"] = float(z[3 + k])
         for p in self.t.parts:
-            for k, ax in enumerate(("sx", "sy", "sz")):
+            for k, ax in enumerate(_SCALES):
                 v[f"{p.name}.{ax}"] = math.exp(float(z[6 + k]))
         for k, n in enumerate(self.leaves):
-            lo, hi = self.t.part(n).joint.limits
-            v[f"{n}.q"] = self.t.part(n).joint.common if self.rigid else float(np.clip(z[9 + k], lo, hi))
+            j = self.t.part(n).joint
+            v[f"{n}.q"] = j.common if self.rigid else float(np.clip(z[9 + k], *j.limits))
         return v
 
-    def params(self, z):
-        P = self.P0.copy()
+    def to_params(self, z, base=None):
+        """The template's Parameters of ``z`` (clipped into the template's bounds)."""
+        P = (base if base is not None else self.t.parameters()).copy()
         for k, ax in enumerate("xyz"):
             P.set(f"rot_{ax}", z[k], clip=True)
             P.set(f"t{ax}", z[3 + k], clip=True)
         for p in self.t.parts:
-            for k, ax in enumerate(("sx", "sy", "sz")):
+            for k, ax in enumerate(_SCALES):
                 P.set(f"{p.name}.{ax}", math.exp(z[6 + k]), clip=True)
         for k, n in enumerate(self.leaves):
-            q = self.t.part(n).joint.common if self.rigid else z[9 + k]
-            P.set(f"{n}.q", q, clip=True)
+            P.set(f"{n}.q", self.t.part(n).joint.common if self.rigid else z[9 + k], clip=True)
         return P
 
-    def z_from_params(self, P):
-        """The search vector of a full parameter set (leaves take the root's scale)."""
+    def from_params(self, P):
+        """The vector of a template's Parameters (leaves take the root's scale)."""
         z = [P[f"rot_{a}"].value for a in "xyz"] + [P[f"t{a}"].value for a in "xyz"]
-        z += [math.log(P[f"{self.t.root.name}.{a}"].value) for a in ("sx", "sy", "sz")]
+        z += [math.log(P[f"{self.t.root.name}.{a}"].value) for a in _SCALES]
         z += [P[f"{n}.q"].value for n in self.leaves]
         return np.array(z)
 
-    def image_loss(self, z):
-        """The image part of the loss (silhouette, coverage, parts), no priors."""
-        return self._image_part(self.loss_terms(z)[0])
 
-    def _image_part(self, values):
-        return values["silhouette"] + self.w_cov * values["coverage"] + self.w_parts * values.get("parts", 0.0)
+class ObjectSearch:
+    """The search's loss over :class:`SearchSpace` vectors, and its optimiser.
+
+    Parameters
+    ----------
+    template : Template
+    camera : Camera
+    object_mask, human_mask : (H, W) bool
+        The observed masks (``human_mask`` may be None).
+    options : FitOptions
+    uses : tuple of Use
+        The terms and weights of the stage (the stage table's active uses).
+    human : HumanPose, optional
+        The fitted person (fixed during the search), for the priors.
+    stats : dict, optional
+        The category's HOI statistics.
+    part_labels : (H, W) int, optional
+        Part labels (template part index + 1) from part masks; the IUV proxy
+        sets them later.
+    """
+
+    def __init__(self, template, camera, object_mask, human_mask, options, uses, human=None, stats=None,
+                 part_labels=None):
+        self.t = template
+        self.cam = camera
+        self.options = options
+        self.space = SearchSpace(template, options, rigid=options.flags.rigid)
+        self.obj = np.asarray(object_mask, bool)
+        self.hum = np.zeros_like(self.obj) if human_mask is None else np.asarray(human_mask, bool)
+        self.uses = tuple(uses)
+        self.weights = {u.term: getattr(options.weights, u.weight) for u in self.uses}
+        self.ctx = TermContext(options, template, stats, human)
+        # where a model pixel is an error: outside the object mask and not
+        # possibly hidden by the human (computed once, used every evaluation)
+        self.inputs = NumericInputs({"forbidden": ~self.obj & ~self.hum, "object_mask": self.obj,
+                                     "object_area": max(int(self.obj.sum()), 1), "part_labels": part_labels})
+        self._part_index = np.arange(len(template.parts))
+        self.evals = 0
+
+    @property
+    def part_labels(self):
+        return self.inputs.values["part_labels"]
+
+    @part_labels.setter
+    def part_labels(self, labels):
+        self.inputs.values["part_labels"] = labels
 
     @functools.cached_property
     def mask_geometry(self):
@@ -121,72 +179,49 @@ class ObjectSearch:
         hidden = np.count_nonzero(self.hum[max(y0 - my, 0): y1 + my + 1, max(x0 - mx, 0): x1 + mx + 1])
         return c, self.cam.rays(c[None])[0], float(self.obj.sum() + 0.5 * hidden)
 
-    def initial_z(self, R, t):
-        z = np.zeros(9 + len(self.leaves))
-        z[:3] = axis_angle_from_matrix(R)
-        z[3:6] = t
-        z[9:] = [self.t.part(n).joint.common for n in self.leaves]
-        return z
-
     # loss ----------------------------------------------------------------------
-    def render(self, z, raw=None):
-        raw = pose_object(self.t, self.values(z)) if raw is None else raw
+    def render_raw(self, raw):
+        """Part labels (H, W) of posed primitives on the fast renderer."""
         prims = [raw[p.name] for p in self.t.parts]
         scene = SceneArrays(np.array([p[0] for p in prims]), np.array([p[1] for p in prims]),
                             np.array([p[2] for p in prims]), np.array([p[3] for p in prims]),
                             np.full(len(prims), 2), self._part_index, self.t.part_names)
         return render_labels(scene, self.cam, labels=self._part_index + 1)
 
+    def pose(self, z):
+        """The :class:`ObjectPose` of ``z``."""
+        return ObjectPose(self.t, self.space.pose_values(z), log_scale=z[6:9], render=self.render_raw)
+
+    def render(self, z):
+        return self.pose(z).labels
+
     def loss_terms(self, z):
-        raw = pose_object(self.t, self.values(z))
-        lab = self.render(z, raw)
-        model = lab > 0
-        fp = np.count_nonzero(model & self.forbidden)
-        fn = np.count_nonzero(self.obj & ~model)
-        out = {"silhouette": fp / self.n_obj, "coverage": fn / self.n_obj}
-        if self.part_labels is not None:
-            # labelled pixels the model does not explain with the same part
-            # (a part rendered elsewhere or missing both count)
-            known = self.obj & (self.part_labels > 0)
-            out["parts"] = np.count_nonzero(known & (lab != self.part_labels)) / self.n_obj
-        out["scale"] = float(np.sum(np.asarray(z[6:9]) ** 2))
-        R = None if self.front_prior is None and self.floor_prior is None else matrix_from_axis_angle(z[:3])
-        if self.front_prior is not None:
-            Rh, e, _ = self.front_prior
-            f = Rh.T @ R @ np.array([0.0, 0.0, 1.0])
-            out["front"] = float(np.linalg.norm(e) - f @ e)
-        if self.floor_prior is not None:
-            p0, up, h0, a_y, _ = self.floor_prior
-            r = terms.floor_residuals(z[3:6], up, R[:, 1], p0, h0 + a_y * (math.exp(z[7]) - 1.0))[0]
-            out["floor"] = float(r) ** 2
-        if self.contact_prior is not None:
-            wrists, _ = self.contact_prior
-            d = terms.contact_distance(wrists, raw)
-            out["contact"] = float(terms.contact_residuals(wrists, raw, distance=d)[0]) ** 2  # in [0, 1)
-            out["reach"] = float(terms.reach_residuals(wrists, raw, distance=d)[0]) ** 2
-        if self.near_prior is not None:
-            kp, radius, _ = self.near_prior
-            out["near"] = float(terms.reach_residuals(kp, raw, reach=radius)[0]) ** 2
-        return out, lab
+        """Unweighted value of each term at ``z`` (``sum r^2``)."""
+        ctx = TermContext(self.ctx.options, self.t, self.ctx.stats, self.ctx.human, self.pose(z))
+        return {u.term: sum_of_squares(TERMS[u.term](ctx, self.inputs)) for u in self.uses}
+
+    def _weighted(self, values, names=None):
+        total = 0.0
+        for k, v in values.items():
+            if names is None or k in names:
+                total += self.weights[k] * v
+        return total
+
+    def image_loss(self, z):
+        """The image part of the loss (silhouette, coverage, parts), no priors."""
+        return self._weighted(self.loss_terms(z), IMAGE_TERMS)
 
     def loss(self, z):
-        values, _ = self.loss_terms(z)
-        v = (self._image_part(values) + self.w_scale * values["scale"]
-             + (self.front_prior[2] * values["front"] if self.front_prior is not None else 0.0)
-             + (self.floor_prior[4] * values["floor"] if self.floor_prior is not None else 0.0)
-             + (self.contact_prior[1] * (values["contact"] + values["reach"]) if self.contact_prior is not None else 0.0)
-             + (self.near_prior[2] * values["near"] if self.near_prior is not None else 0.0))
         self.evals += 1
-        return float(v)
+        return float(self._weighted(self.loss_terms(z)))
 
-    def optimise(self, z0, free, max_evals, step=None):
-        """Derivative-free local optimisation (NLopt BOBYQA) of the entries
-        ``free`` (indices) of ``z``; returns ``(z, loss)``."""
+    def optimise(self, z0, free, max_evals, steps=None):
+        """Derivative-free local optimisation (NLopt BOBYQA) of the parameter
+        indices ``free`` of ``z0`` with initial ``steps`` (one per parameter;
+        NLopt's own without); returns ``(z, loss)``."""
         z0 = np.array(z0, float)
-        lo, hi = self.bounds()
-        idx = np.asarray(free)
-        if self.rigid:
-            idx = idx[idx < 9]
+        lo, hi = self.space.lo, self.space.hi
+        idx = np.asarray(free, int)
         if len(idx) == 0:
             return z0, self.loss(z0)
         x0 = np.clip(z0[idx], lo[idx] + 1e-9, hi[idx] - 1e-9)
@@ -207,10 +242,10 @@ class ObjectSearch:
             opt.set_upper_bounds(hi[idx])
             opt.set_min_objective(f)
             opt.set_maxeval(int(max_evals))
-            opt.set_xtol_rel(1e-4)
-            if step is not None:
+            opt.set_xtol_rel(self.options.search_xtol_rel)
+            if steps is not None:
                 room = np.maximum(np.minimum(x0 - lo[idx], hi[idx] - x0), 1e-6)
-                opt.set_initial_step(np.minimum(np.asarray(step, float)[idx], 0.9 * np.maximum(room, 0.5 * (hi[idx] - lo[idx]) * 0.1)))
+                opt.set_initial_step(np.minimum(steps[idx], 0.9 * np.maximum(room, 0.5 * (hi[idx] - lo[idx]) * 0.1)))
             opt.optimize(x0)
         except (nlopt.RoundoffLimited, RuntimeError, ValueError):
             pass  # NLopt stopped early: keep the best point seen
@@ -238,6 +273,6 @@ def initial_translation(search, R):
     counted at half weight)."""
     _, ray, area = search.mask_geometry
     z_ref = 3.0
-    lab = search.render(search.initial_z(R, ray * z_ref))
+    lab = search.render(search.space.start(R, ray * z_ref))
     a_ref = max(np.count_nonzero(lab), 1)
     return ray * (z_ref * math.sqrt(a_ref / max(area, 1)))

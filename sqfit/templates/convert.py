@@ -282,6 +282,91 @@ def _link_meshes(link, base_dir):
     return meshes
 
 
+def _read_urdf(path):
+    """``(robot element, links by name, child joints by link, root link)``."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"URDF file not found: {path}")
+    try:
+        root_el = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ValueError(f"{path} is not valid URDF XML: {exc}") from None
+    links = {l.get("name"): l for l in root_el.findall("link")}
+    parent_of, children = {}, {n: [] for n in links}
+    for j in root_el.findall("joint"):
+        p, c = j.find("parent").get("link"), j.find("child").get("link")
+        if p not in links or c not in links:
+            raise ValueError(f"{path}: joint {j.get('name')!r} names an unknown link")
+        parent_of[c] = j
+        children[p].append(j)
+    roots = [n for n in links if n not in parent_of]
+    if len(roots) != 1:
+        raise ValueError(f"{path}: expected one root link, found {roots}")
+    return root_el, links, children, roots[0]
+
+
+def _canonical_frame(up, front):
+    """Rows: the template's x, y (up) and z (front) axes in the URDF frame."""
+    up, front = np.asarray(up, float), np.asarray(front, float)
+    up, front = up / np.linalg.norm(up), front / np.linalg.norm(front)
+    if abs(up @ front) > 1e-6:
+        raise ValueError("up and front must be perpendicular")
+    return np.stack([np.cross(up, front), up, front])
+
+
+def _joint_info(j, Tj):
+    """A moving joint's type, axis and pivot (URDF world frame) and limits."""
+    jt = j.get("type")
+    ax = np.array([float(v) for v in (j.find("axis").get("xyz") if j.find("axis") is not None else "1 0 0").split()])
+    lim = j.find("limit")
+    if jt == "continuous" or lim is None:
+        lo, hi = (-math.pi, math.pi) if jt != "prismatic" else (0.0, 0.0)
+    else:
+        lo, hi = float(lim.get("lower", 0)), float(lim.get("upper", 0))
+    return {"type": "prismatic" if jt == "prismatic" else "revolute",
+            "axis": Tj[:3, :3] @ (ax / np.linalg.norm(ax)), "pivot": Tj[:3, 3], "limits": (lo, hi)}
+
+
+def _collect_parts(links, children, root_name, folder):
+    """Meshes per part: ``({part: (meshes in the URDF world frame, joint info
+    or None)}, {part: the first link that gave it a mesh})``."""
+    groups, first_mesh_link = {}, {}
+
+    def collect(link_name, T, part, frozen):
+        for m in _link_meshes(links[link_name], folder):
+            m = m.copy()
+            m.apply_transform(T)
+            groups.setdefault(part, ([], None))[0].append(m)
+            first_mesh_link.setdefault(part, link_name)
+        for j in children[link_name]:
+            Tj = T @ _origin(j)
+            child = j.find("child").get("link")
+            if j.get("type") in ("revolute", "continuous", "prismatic") and not frozen:
+                info = _joint_info(j, Tj)
+                groups[child] = (groups.get(child, ([], None))[0], info)
+                collect(child, Tj, child, True)
+            else:
+                collect(child, Tj, part, frozen)
+
+    collect(root_name, np.eye(4), root_name, False)
+    return groups, first_mesh_link
+
+
+def _part_record(part, prim, info, root_name, first_mesh_link, origin, C, rms):
+    label = lambda k: first_mesh_link.get(k, k) if k == root_name else k  # noqa: E731
+    rec = {"name": label(part), "parent": None if part == root_name else label(root_name),
+           "size": prim.size.tolist(), "eps": prim.eps.tolist(),
+           "translation": (prim.translation - origin).tolist(), "rotation": prim.rotation.tolist()}
+    if info is not None:
+        lo, hi = info["limits"]
+        unit = (lambda v: v) if info["type"] == "prismatic" else math.degrees
+        rec["joint"] = {"type": info["type"], "axis": (C @ info["axis"]).tolist(),
+                        "pivot": (C @ info["pivot"] - origin).tolist(),
+                        "limits": [unit(lo), unit(hi)], "common": unit(0.5 * (lo + hi))}
+    rec["fit_rms"] = rms
+    return rec
+
+
 def urdf_to_template(path, name=None, up=(0, 1, 0), front=(0, 0, 1), n_points=4000, rng=0) -> dict:
     """Convert a URDF (one mesh per link) into a sqfit object template dict.
 
@@ -297,67 +382,12 @@ def urdf_to_template(path, name=None, up=(0, 1, 0), front=(0, 0, 1), n_points=40
     import trimesh
 
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"URDF file not found: {path}")
-    try:
-        root_el = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ValueError(f"{path} is not valid URDF XML: {exc}") from None
-    links = {l.get("name"): l for l in root_el.findall("link")}
-    joints = root_el.findall("joint")
-    parent_of, children = {}, {n: [] for n in links}
-    for j in joints:
-        p, c = j.find("parent").get("link"), j.find("child").get("link")
-        if p not in links or c not in links:
-            raise ValueError(f"{path}: joint {j.get('name')!r} names an unknown link")
-        parent_of[c] = j
-        children[p].append(j)
-    roots = [n for n in links if n not in parent_of]
-    if len(roots) != 1:
-        raise ValueError(f"{path}: expected one root link, found {roots}")
-
-    up, front = np.asarray(up, float), np.asarray(front, float)
-    up, front = up / np.linalg.norm(up), front / np.linalg.norm(front)
-    if abs(up @ front) > 1e-6:
-        raise ValueError("up and front must be perpendicular")
-    # rows: new x, y, z axes expressed in the URDF frame
-    C = np.stack([np.cross(up, front), up, front])
-
-    groups = {}  # part name -> (list of meshes in world frame, joint info or None)
-    first_mesh_link = {}  # part -> the first link that gave it a mesh (names the root part)
-
-    def collect(link_name, T, part, frozen):
-        for m in _link_meshes(links[link_name], path.parent):
-            m = m.copy()
-            m.apply_transform(T)
-            groups.setdefault(part, ([], None))[0].append(m)
-            first_mesh_link.setdefault(part, link_name)
-        for j in children[link_name]:
-            jt = j.get("type")
-            Tj = T @ _origin(j)
-            child = j.find("child").get("link")
-            if jt in ("revolute", "continuous", "prismatic") and not frozen:
-                ax = np.array([float(v) for v in (j.find("axis").get("xyz") if j.find("axis") is not None else "1 0 0").split()])
-                lim = j.find("limit")
-                if jt == "continuous" or lim is None:
-                    lo, hi = (-math.pi, math.pi) if jt != "prismatic" else (0.0, 0.0)
-                else:
-                    lo, hi = float(lim.get("lower", 0)), float(lim.get("upper", 0))
-                info = {"type": "prismatic" if jt == "prismatic" else "revolute",
-                        "axis": Tj[:3, :3] @ (ax / np.linalg.norm(ax)), "pivot": Tj[:3, 3],
-                        "limits": (lo, hi)}
-                groups.setdefault(child, ([], info))
-                groups[child] = (groups[child][0], info)
-                collect(child, Tj, child, True)
-            else:
-                collect(child, Tj, part, frozen)
-
-    root_name = roots[0]
-    collect(root_name, np.eye(4), root_name, False)
+    root_el, links, children, root_name = _read_urdf(path)
+    C = _canonical_frame(up, front)
+    groups, first_mesh_link = _collect_parts(links, children, root_name, path.parent)
     if not groups.get(root_name, ([], None))[0]:
         raise ValueError(f"{path}: the root link {root_name!r} and its fixed children have no mesh")
-    # fit in the canonical frame
-    fitted = {}
+    fitted = {}  # in the canonical frame
     for part, (meshes, info) in groups.items():
         if not meshes:
             raise ValueError(f"{path}: moving link {part!r} has no mesh")
@@ -365,23 +395,9 @@ def urdf_to_template(path, name=None, up=(0, 1, 0), front=(0, 0, 1), n_points=40
         mesh.vertices = mesh.vertices @ C.T
         fitted[part] = fit_mesh(mesh, n_points, rng)
     origin = fitted[root_name].primitive.translation.copy()
-    parts = []
-    for part, (meshes, info) in [(root_name, groups[root_name])] + [
-        (k, v) for k, v in groups.items() if k != root_name
-    ]:
-        prim = fitted[part].primitive
-        label = lambda k: first_mesh_link.get(k, k) if k == root_name else k  # noqa: E731
-        rec = {"name": label(part), "parent": None if part == root_name else label(root_name),
-               "size": prim.size.tolist(), "eps": prim.eps.tolist(),
-               "translation": (prim.translation - origin).tolist(), "rotation": prim.rotation.tolist()}
-        if info is not None:
-            lo, hi = info["limits"]
-            unit = (lambda v: v) if info["type"] == "prismatic" else math.degrees
-            rec["joint"] = {"type": info["type"], "axis": (C @ info["axis"]).tolist(),
-                            "pivot": (C @ info["pivot"] - origin).tolist(),
-                            "limits": [unit(lo), unit(hi)], "common": unit(0.5 * (lo + hi))}
-        rec["fit_rms"] = fitted[part].rms
-        parts.append(rec)
+    order = [root_name] + [k for k in groups if k != root_name]
+    parts = [_part_record(k, fitted[k].primitive, groups[k][1], root_name, first_mesh_link, origin, C, fitted[k].rms)
+             for k in order]
     return {"name": name or root_el.get("name") or path.stem, "kind": "object", "format_version": 1,
             "units": "metres; revolute limits and common states in degrees, prismatic in metres",
             "up": [0, 1, 0], "front": [0, 0, 1], "scale_range": [0.8, 1.25],

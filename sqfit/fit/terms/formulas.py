@@ -1,6 +1,7 @@
-"""Residual terms of the fits, one function each, one shape of signature.
+"""The pure formulas of the fit's terms: posed geometry and observations in,
+residuals out.
 
-Every term takes posed geometry (numbers or CasADi expressions, through
+Every formula takes posed geometry (numbers or CasADi expressions, through
 :mod:`sqfit.geometry.backend`) and fixed observations, and returns a flat
 list of residuals whose squares the optimiser sums; the weight is applied by
 the caller as ``sqrt(weight) * residual``.  The same code evaluates numpy
@@ -12,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import superquadric as sq
-from ..geometry.backend import TINY, is_symbolic, ops_for
-from ..geometry.camera import project_xy
-from ..templates.articulated import human_point, human_transforms, object_point
-from ..templates.human import COCO17
+from ...geometry import superquadric as sq
+from ...geometry.backend import TINY, is_symbolic, ops_for
+from ...geometry.camera import project_xy
+from ...templates.articulated import human_point, human_transforms, object_point
+from ...templates.human import COCO17
 
 #: Surface angles sampled on every primitive for silhouette and contact terms.
 SAMPLE_ETA = np.repeat(np.linspace(-1.2, 1.2, 5), 8)
@@ -197,15 +198,6 @@ def interpenetration_residuals(samples, raw_other):
     return res
 
 
-#: Scale (metres) of the contact term's Geman-McClure residual.
-CONTACT_SIGMA_M = 0.3
-#: Reach: farther than this (metres) from both wrists, an object in a contact
-#: category is out of the person's reach and the reach term grows ...
-REACH_M = 0.25
-#: ... by one unit of residual per this many metres.
-REACH_SCALE_M = 0.2
-
-
 def contact_distance(points, raw, tau=0.03):
     """The soft-minimum distance (metres) from the nearest of ``points`` (the
     wrists) to the surface of the nearest primitive of ``raw`` ``{name: (size,
@@ -228,7 +220,7 @@ def contact_distance(points, raw, tau=0.03):
     return -tau * ops.log(acc + 1e-200)
 
 
-def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, distance=None):
+def contact_residuals(points, raw, sigma, distance=None):
     """Contact: the :func:`contact_distance` ``d`` of the wrists ``points`` to
     the object ``raw`` as one normalised Geman-McClure residual ``d /
     sqrt(sigma^2 + d^2)`` in [0, 1): about ``d / sigma`` for a hand near the
@@ -239,7 +231,7 @@ def contact_residuals(points, raw, sigma=CONTACT_SIGMA_M, distance=None):
     return [d / ops.sqrt(sigma**2 + d**2)]
 
 
-def reach_residuals(points, raw, reach=REACH_M, scale=REACH_SCALE_M, distance=None):
+def reach_residuals(points, raw, reach, scale, distance=None):
     """Reach: ``max(0, d - reach) / scale`` for the :func:`contact_distance`
     ``d``.  Where the contact term is bounded (it tolerates a scene with no
     touch), this one is not: an object of a contact category placed metres

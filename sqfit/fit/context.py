@@ -1,0 +1,170 @@
+"""What a term sees of one hypothesis: the posed models, numbers or CasADi.
+
+Each posed quantity (primitives, surface samples, keypoints, root rotation)
+is computed on first use and then shared by every term of the stage, so a
+CasADi problem holds it once and the search computes it once per
+evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..geometry.backend import is_symbolic
+from ..geometry.rotations import matrix_from_axis_angle
+from ..templates.articulated import pose_object
+from ..templates.human import COCO17
+from . import terms
+
+#: COCO indices of the two wrists.
+WRISTS = (COCO17.index("left_wrist"), COCO17.index("right_wrist"))
+
+
+def root_matrix(values):
+    """The root rotation (3, 3) of named values: numbers or CasADi."""
+    rv = [values["rot_x"], values["rot_y"], values["rot_z"]]
+    if is_symbolic(*rv):
+        import casadi as ca
+
+        return matrix_from_axis_angle(ca.vertcat(*rv))
+    return matrix_from_axis_angle(rv)
+
+
+def _column(R, k):
+    return [R[i, k] for i in range(3)]
+
+
+class _Posed:
+    """What both models share: the root rotation, its up axis and surface
+    samples of the posed primitives ``raw``."""
+
+    @cached_property
+    def R(self):
+        return root_matrix(self.values)
+
+    @cached_property
+    def up(self):
+        """The model's up axis in the camera frame, three entries."""
+        return _column(self.R, 1)
+
+    @cached_property
+    def samples(self):
+        return terms.primitive_samples(self.raw)
+
+    @cached_property
+    def coarse_samples(self):
+        return terms.primitive_samples(self.raw, coarse=True)
+
+
+class HumanPose(_Posed):
+    """The posed human of named ``values``; ``floor_point`` (3,) fixes the
+    floor under the feet (a fixed human), otherwise it moves with the root
+    through the input ``floor_local``."""
+
+    def __init__(self, template, values, floor_point=None):
+        self.template = template
+        self.values = values
+        self._floor_point = floor_point
+
+    @cached_property
+    def keypoints(self):
+        """The 17 COCO keypoints, a list of (x, y, z)."""
+        return terms.human_keypoints_3d(self.template, self.values)
+
+    @cached_property
+    def wrists(self):
+        return [self.keypoints[i] for i in WRISTS]
+
+    @cached_property
+    def raw(self):
+        return self.template.pose_values(self.values).raw
+
+    def floor_point(self, inputs):
+        """A point of the floor under the feet, camera frame."""
+        if self._floor_point is not None:
+            return list(self._floor_point)
+        import casadi as ca
+
+        local = inputs.array("floor_local", (3,))
+        p0 = ca.vertcat(*[self.values[f"t{a}"] for a in "xyz"]) + self.R @ ca.vertcat(*local)
+        return [p0[k] for k in range(3)]
+
+
+class ObjectPose(_Posed):
+    """The posed object of named ``values``.  The search gives its own log
+    scale (it works on it) and its fast render."""
+
+    def __init__(self, template, values, log_scale=None, render=None):
+        self.template = template
+        self.values = values
+        if log_scale is not None:
+            self.log_scale = log_scale
+        self._render = render
+
+    @cached_property
+    def raw(self):
+        if any(is_symbolic(v) for v in self.values.values()):
+            return self.template.pose_values(self.values).raw
+        return pose_object(self.template, self.values)
+
+    @cached_property
+    def t(self):
+        return [self.values[f"t{a}"] for a in "xyz"]
+
+    @cached_property
+    def scale(self):
+        """The root's scale factors (sx, sy, sz)."""
+        return [self.values[f"{self.template.root.name}.{a}"] for a in ("sx", "sy", "sz")]
+
+    @cached_property
+    def log_scale(self):
+        import casadi as ca
+
+        return [ca.log(s) if is_symbolic(s) else np.log(s) for s in self.scale]
+
+    @cached_property
+    def part_centres(self):
+        return terms.object_part_centres(self.template, self.values)
+
+    @cached_property
+    def labels(self):
+        """The fast render's part labels (H, W) (the search only)."""
+        if self._render is None:
+            raise ValueError("this object pose has no fast render (the search's terms need one)")
+        return self._render(self.raw)
+
+    @cached_property
+    def silhouette(self):
+        """The fast render's silhouette (H, W) bool (the search only)."""
+        return self.labels > 0
+
+
+@dataclass
+class TermContext:
+    """Everything a term reads besides the image's inputs.
+
+    Attributes
+    ----------
+    options : FitOptions
+        Weights and settings of the fit.
+    template : Template or None
+        The object's template.
+    stats : dict or None
+        The category's HOI statistics (:func:`sqfit.fit.scene.hoi_statistics`).
+    human, object : HumanPose, ObjectPose or None
+        The posed models of the hypothesis.
+    """
+
+    options: object
+    template: object = None
+    stats: dict | None = None
+    human: HumanPose | None = None
+    object: ObjectPose | None = None
+
+    @cached_property
+    def wrist_distance(self):
+        """Soft-minimum distance (metres) of the wrists to the object's surface."""
+        return terms.contact_distance(self.human.wrists, self.object.raw)

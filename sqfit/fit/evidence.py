@@ -1,0 +1,119 @@
+"""The per-image inputs of a stage's problem, computed for the names its
+terms declared (:class:`~sqfit.fit.problem.Inputs`): the camera, the
+detections, the masks' distance maps and contour points, the floor."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..observe import maps as image_maps
+from ..templates.human import COCO17
+from .scene import floor_from_human
+
+#: COCO keypoints of the rigid torso and head (the orientation stage).
+RIGID_KEYPOINTS = tuple(i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose")
+
+
+@dataclass
+class StageEvidence:
+    """What a stage's inputs are computed from."""
+
+    obs: object  # Observations
+    options: object  # FitOptions
+    stage: object  # recipes.Stage
+    fixed: dict = field(default_factory=dict)  # input name -> Parameters whose fixed values it holds
+    part_labels: np.ndarray | None = None
+    human: object = None  # the fitted human's Parameters (the floor)
+
+    def allowed(self):
+        """Where a model sample may project: the human or the object mask."""
+        ms = [m for m in (self.obs.masks.get("object"), self.obs.masks.get("human")) if m is not None]
+        return np.logical_or.reduce(ms)
+
+
+def fixed_values(Q):
+    """The values of ``Q``'s fixed parameters, in order (a problem's input)."""
+    return np.array([p.value for p in Q if not p.vary], float)
+
+
+def contour_values(points, name, n):
+    """Fixed-size contour inputs: ``name`` (n, 2) and ``name_valid`` (n,)."""
+    pts, valid = np.zeros((n, 2)), np.zeros(n)
+    k = min(len(points), n)
+    pts[:k], valid[:k] = points[:k], 1.0
+    return {name: pts, f"{name}_valid": valid}
+
+
+def contour(obs, options, model):
+    """Contour points of ``model``'s mask away from the other model's mask."""
+    other = "object" if model == "human" else "human"
+    n = options.contour_points_human if model == "human" else options.contour_points_object
+    return image_maps.contour_points(obs.masks[model], obs.masks.get(other), n=n)
+
+
+def _keypoints(ev):
+    kp = ev.obs.keypoints
+    if ev.stage.keypoints[0] == "rigid":
+        kp = np.where(np.isin(np.arange(17), RIGID_KEYPOINTS)[:, None], kp, 0.0)
+    return {"keypoints": kp,
+            "keypoints_sigma": [getattr(ev.options.weights, ev.stage.keypoints[1]) * ev.obs.scale]}
+
+
+def _floor_local(ev):
+    p0, _ = floor_from_human(ev.human)
+    from .context import root_matrix
+
+    R = root_matrix(ev.human.values())
+    return {"floor_local": R.T @ (p0 - np.array([ev.human[f"t{a}"].value for a in "xyz"]))}
+
+
+def _object_keypoints(ev):
+    return {"object_keypoints": ev.obs.object_keypoints,
+            "object_keypoints_sigma": [ev.options.weights.keypoint_sigma_px * ev.obs.scale]}
+
+
+_PROVIDERS = {
+    "K": lambda ev: {"K": ev.obs.camera.K, "px": [1.0 / ev.obs.scale]},
+    "keypoints": _keypoints,
+    "object_keypoints": _object_keypoints,
+    "human_contour": lambda ev: contour_values(contour(ev.obs, ev.options, "human"), "human_contour",
+                                               ev.options.contour_points_human),
+    "object_contour": lambda ev: contour_values(contour(ev.obs, ev.options, "object"), "object_contour",
+                                                ev.options.contour_points_object),
+    "floor_local": _floor_local,
+}
+_ALIASES = {"px": "K", "keypoints_sigma": "keypoints", "object_keypoints_sigma": "object_keypoints",
+            "human_contour_valid": "human_contour", "object_contour_valid": "object_contour"}
+
+
+def arrays(names, ev):
+    """Values of the input arrays ``names``."""
+    out = {}
+    for name in names:
+        if name in out:
+            continue
+        if name in ev.fixed:
+            out[name] = fixed_values(ev.fixed[name])
+            continue
+        out.update(_PROVIDERS[_ALIASES.get(name, name)](ev))
+    return {k: out[k] for k in names}
+
+
+def maps(names, ev):
+    """The image maps ``names``: ``allowed`` (the human or object mask) and
+    ``part<i>`` (part i's labelled region; zeros where the labels do not
+    show it), as outside distances in pixels at 256 px."""
+    out = {}
+    hum = ev.obs.masks.get("human")
+    for name in names:
+        if name == "allowed":
+            out[name] = image_maps.outside_distance(ev.allowed()) / ev.obs.scale
+        elif name.startswith("part"):
+            region = ev.part_labels == int(name[4:]) + 1
+            out[name] = (image_maps.outside_distance(region | (hum if hum is not None else False)) / ev.obs.scale
+                         if region.any() else np.zeros(ev.part_labels.shape))
+        else:
+            raise KeyError(f"no image map {name!r}")
+    return out

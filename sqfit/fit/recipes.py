@@ -1,0 +1,224 @@
+"""The fit as a table: every stage, its free parameters, its terms with
+their weights, its solver and budget, and what it keeps.
+
+This is the one place to read the pipeline.  Each :class:`Use` names a
+registered term (:data:`sqfit.fit.terms.TERMS`), the :class:`~sqfit.fit.options.Weights`
+field that weighs it, and the conditions under which it applies
+(:data:`CONDITIONS`, checked once per fit).  Adding a term is one function
+in :mod:`sqfit.fit.terms` and one line here; reweighting it is one value in
+:class:`~sqfit.fit.options.Weights`.  Variants switch families of terms off
+(:data:`VARIANTS`).
+
+The stages run in the order of :data:`STAGES`
+(:func:`sqfit.fit.pipeline.run`):
+
+1. ``human_orient``: the person's orientation and depth from the torso and
+   head keypoints, limbs held, from four body yaws.
+2. ``human_pose``: every joint, a strong pose prior; the two best
+   orientations compete.
+3. ``human_mask``: with the human mask's silhouette and contour coverage.
+4. ``object_search``: NLopt on the fast renderer over rotation hypotheses
+   (the front/back flip among them), then the best few refined; the
+   learned-free IUV proxy re-segments the mask between rounds.
+5. ``joint``: the object with the person's root, kept only if it does not
+   explain the image clearly worse than the search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Use:
+    """One term in a stage: ``term`` weighed by the Weights field ``weight``,
+    applied when every condition in ``when`` holds."""
+
+    term: str
+    weight: str
+    when: tuple = ()
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of the pipeline.
+
+    Attributes
+    ----------
+    name : str
+    model : str
+        "human", "object" or "joint": whose parameters it fits.
+    free : tuple of str
+        Parameter groups it frees (:data:`GROUPS`).
+    terms : tuple of Use
+    solver : str
+        "least_squares" (CasADi Jacobians, scipy's trust-region solver) or
+        "search" (NLopt BOBYQA on the fast renderer).
+    budget : str
+        The FitOptions field that bounds its evaluations.
+    starts : str
+        Where it starts: "body_yaws" (four body orientations),
+        "best_orientations" (the two best of the previous stage),
+        "previous" (the previous stage's solution) or "hypotheses"
+        (rotation hypotheses about the up axis).
+    keypoints : str
+        Which detections the keypoint term sees ("all" or "rigid": torso
+        and head) and at which scale (a Weights field).
+    accept : str
+        "always", or "image_not_worse": kept only if its image loss is at
+        most ``joint_accept_ratio`` times the search's plus ``joint_accept_slack``.
+    when : tuple of str
+        Conditions for the stage to run at all.
+    """
+
+    name: str
+    model: str
+    free: tuple
+    terms: tuple
+    solver: str = "least_squares"
+    budget: str = "max_nfev"
+    starts: str = "previous"
+    keypoints: tuple = ("all", "keypoint_sigma_px")
+    accept: str = "always"
+    when: tuple = ()
+
+
+#: Parameter groups a stage may free.
+GROUPS = {
+    "human.root": "the person's rotation and translation",
+    "human.joints": "the person's joint angles",
+    "human.root_near": "the person's root, bounded near its own stage's solution",
+    "object.root": "the object's rotation and translation",
+    "object.scale": "the object's root scale factors (leaves follow them)",
+    "object.parts": "the object's leaf joint values (not in variant rigid)",
+}
+
+#: What the conditions of :class:`Use` and :class:`Stage` test.
+CONDITIONS = {
+    "human": "the person was fitted",
+    "keypoints": "keypoints were given",
+    "human_mask": "a human mask was given",
+    "human_contour": "the human mask has contour points away from the object",
+    "object_contour": "the object mask has contour points away from the person",
+    "part_labels": "part labels exist (given part masks, or the IUV proxy) and the variant uses parts",
+    "hoi": "the variant uses HOI and the category has HOI statistics",
+    "contact_category": "the category's statistics say the person touches the object",
+    "watch_category": "the category's statistics say the person does not touch it",
+    "stands_on_floor": "the object stands on the person's floor (a support height, not carried)",
+    "object_keypoints": "variant obj_kp, with 2D object points given",
+    "joint_stage": "FitOptions.joint_stage",
+    "object_mask": "an object mask was given",
+}
+
+#: What a stage starts from.
+STARTS = {
+    "body_yaws": "the torso's depth, four body yaws",
+    "best_orientations": "the two best orientations",
+    "previous": "the previous stage",
+    "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's or wrist's)",
+}
+
+_HUMAN_BODY = ("human.root", "human.joints")
+
+STAGES = (
+    Stage("human_orient", "human", ("human.root",), (
+        Use("keypoints", "keypoints"),
+    ), budget="max_nfev_orientation", starts="body_yaws", keypoints=("rigid", "keypoint_sigma_wide_px"),
+        when=("keypoints",)),
+    Stage("human_pose", "human", _HUMAN_BODY, (
+        Use("keypoints", "keypoints"),
+        Use("pose_prior", "human_pose_prior_strong"),
+    ), starts="best_orientations", keypoints=("all", "keypoint_sigma_wide_px"), when=("keypoints",)),
+    Stage("human_mask", "human", _HUMAN_BODY, (
+        Use("keypoints", "keypoints"),
+        Use("pose_prior", "human_pose_prior"),
+        Use("human_silhouette", "human_silhouette"),
+        Use("human_coverage", "human_coverage", when=("human_contour",)),
+    ), when=("keypoints", "human_mask")),
+    Stage("object_search", "object", ("object.root", "object.scale", "object.parts"), (
+        Use("search_silhouette", "search_silhouette"),
+        Use("search_coverage", "search_coverage"),
+        Use("search_parts", "search_parts"),
+        Use("scale_prior", "search_scale_prior"),
+        Use("front", "search_front", when=("human", "hoi")),
+        Use("floor", "search_floor", when=("human", "stands_on_floor")),
+        Use("contact", "search_contact", when=("human", "hoi", "contact_category")),
+        Use("reach", "search_contact", when=("human", "hoi", "contact_category")),
+        Use("near", "search_contact", when=("human", "hoi", "watch_category")),
+    ), solver="search", budget="search_evals", starts="hypotheses", when=("object_mask",)),
+    Stage("joint", "joint", ("object.root", "object.scale", "object.parts", "human.root_near"), (
+        Use("object_silhouette", "object_silhouette"),
+        Use("object_coverage", "object_coverage", when=("object_contour",)),
+        Use("parts", "parts", when=("part_labels",)),
+        Use("scale_prior", "scale_prior"),
+        Use("object_level", "level_camera", when=("stands_on_floor",)),
+        Use("human_level", "level_camera", when=("human",)),
+        Use("shared_up", "shared_up", when=("human", "stands_on_floor")),
+        Use("floor", "floor", when=("human", "stands_on_floor")),
+        Use("keypoints", "keypoints", when=("human", "keypoints")),
+        Use("hoi", "hoi", when=("human", "hoi")),
+        Use("contact", "contact", when=("human", "hoi", "contact_category")),
+        Use("reach", "reach", when=("human", "hoi", "contact_category")),
+        Use("near", "reach", when=("human", "hoi", "watch_category")),
+        Use("interpenetration", "interpenetration", when=("human",)),
+        Use("object_keypoints", "object_keypoints", when=("object_keypoints",)),
+    ), accept="image_not_worse", when=("object_mask", "joint_stage")),
+)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Switches of a variant: part evidence (given part masks), the IUV
+    proxy, the HOI family (front, contact, reach, near, hoi), rigid parts
+    held at their common state, and 2D object keypoints."""
+
+    parts: bool = True
+    iuv: bool = True
+    hoi: bool = True
+    rigid: bool = False
+    object_keypoints: bool = False
+
+
+#: The paper's table and ablations.
+VARIANTS = {
+    "full": Variant(),
+    "mask_only": Variant(parts=False, iuv=False, hoi=False),
+    "rigid": Variant(rigid=True),
+    "no_iuv": Variant(iuv=False),
+    "no_hoi": Variant(hoi=False),
+    "obj_kp": Variant(object_keypoints=True),
+    "oracle_parts": Variant(iuv=False),
+}
+
+
+def stage(name) -> Stage:
+    """The stage ``name`` of :data:`STAGES`."""
+    for s in STAGES:
+        if s.name == name:
+            return s
+    raise KeyError(f"no stage {name!r}; stages: {[s.name for s in STAGES]}")
+
+
+def active_terms(stage, holds, weights):
+    """The uses of ``stage`` whose conditions all hold (``holds(name) ->
+    bool``) and whose weight is positive, in the table's order."""
+    return tuple(u for u in stage.terms if getattr(weights, u.weight) > 0 and all(holds(c) for c in u.when))
+
+
+def describe(weights=None, options=None) -> str:
+    """The stage table as markdown: one row per stage, its terms with their
+    default weights and conditions (docs/fitting.md holds this text)."""
+    from .options import FitOptions
+
+    options = options or FitOptions()
+    weights = weights or options.weights
+    rows = ["| stage (runs when) | frees | starts from | terms (weight field = default; conditions) | solver, budget "
+            "| keeps |", "|---|---|---|---|---|---|"]
+    for s in STAGES:
+        terms = "<br>".join(f"`{u.term}` ({u.weight} = {getattr(weights, u.weight):g}"
+                            + (f"; {', '.join(u.when)}" if u.when else "") + ")" for u in s.terms)
+        budget = f"{s.solver}, {s.budget} = {getattr(options, s.budget)}"
+        keeps = {"always": "its solution", "image_not_worse": "its solution if the image is not explained worse"}[s.accept]
+        rows.append(f"| `{s.name}`{' (' + ', '.join(s.when) + ')' if s.when else ''} | {', '.join(s.free)} "
+                    f"| {STARTS[s.starts]} | {terms} | {budget} | {keeps} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,112 @@
+"""Image terms: keypoints, silhouettes, contour coverage and part masks.
+
+The CasADi terms look up distance maps at projected surface samples; the
+``search_*`` terms count the fast renderer's pixels (numbers only).  Pixel
+residuals are measured at 256 px: ``px`` is 256 over the image's longer side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import formulas as f
+from .registry import register
+
+
+def camera(inputs):
+    """The intrinsics (3, 3) and the pixel unit ``px`` of the inputs."""
+    return inputs.array("K", (3, 3)), inputs.array("px", (1,))[0]
+
+
+def _keypoints(points3d, inputs, name, px):
+    K, _ = camera(inputs)
+    kp = inputs.array(name, (len(points3d), 3))
+    sigma = inputs.array(f"{name}_sigma", (1,))[0]
+    return [r * px for r in f.keypoint_residuals(points3d, K, kp, sigma)]
+
+
+@register("keypoints")
+def keypoints(ctx, inputs):
+    """The human's 17 COCO keypoints against the detections (pixels,
+    Geman-McClure at the input ``keypoints_sigma``)."""
+    return _keypoints(ctx.human.keypoints, inputs, "keypoints", camera(inputs)[1])
+
+
+@register("object_keypoints")
+def object_keypoints(ctx, inputs):
+    """The object's part centres against 2D points (variant obj_kp; pixels
+    of the image, not scaled to 256 px)."""
+    return _keypoints(ctx.object.part_centres, inputs, "object_keypoints", 1.0)
+
+
+@register("human_silhouette")
+def human_silhouette(ctx, inputs):
+    """Human samples outside the human and object masks (pixels, robust)."""
+    K, _ = camera(inputs)
+    return f.silhouette_residuals(ctx.human.samples, K, inputs.map("allowed"), ctx.options.weights.silhouette_sigma_px)
+
+
+@register("object_silhouette")
+def object_silhouette(ctx, inputs):
+    """Object samples outside the object and human masks (pixels)."""
+    K, _ = camera(inputs)
+    return f.silhouette_residuals(ctx.object.samples, K, inputs.map("allowed"))
+
+
+def _coverage(samples, inputs, name, n):
+    K, px = camera(inputs)
+    pts, valid = inputs.array(name, (n, 2)), inputs.array(f"{name}_valid", (n,))
+    return [r * px for r in f.coverage_residuals(pts, samples, K, valid=valid)]
+
+
+@register("human_coverage")
+def human_coverage(ctx, inputs):
+    """Human-mask contour points the model leaves uncovered (pixels)."""
+    return _coverage(ctx.human.samples, inputs, "human_contour", ctx.options.contour_points_human)
+
+
+@register("object_coverage")
+def object_coverage(ctx, inputs):
+    """Object-mask contour points the model leaves uncovered (pixels)."""
+    return _coverage(ctx.object.samples, inputs, "object_contour", ctx.options.contour_points_object)
+
+
+@register("parts")
+def parts(ctx, inputs):
+    """Each part's samples outside its own labelled region (pixels; a part
+    the labels do not show has a zero map)."""
+    K, _ = camera(inputs)
+    out = []
+    for i in range(len(ctx.template.parts)):
+        out += f.silhouette_residuals([ctx.object.samples[i]], K, inputs.map(f"part{i}"))
+    return out
+
+
+# the search's pixel counts, as fractions of the object mask's area --------------
+def _fraction(count, inputs):
+    return [math.sqrt(count / inputs.array("object_area"))]
+
+
+@register("search_silhouette", numeric=True)
+def search_silhouette(ctx, inputs):
+    """Model pixels outside the object mask that the human does not hide."""
+    return _fraction(np.count_nonzero(ctx.object.silhouette & inputs.array("forbidden")), inputs)
+
+
+@register("search_coverage", numeric=True)
+def search_coverage(ctx, inputs):
+    """Object-mask pixels the model misses."""
+    return _fraction(np.count_nonzero(inputs.array("object_mask") & ~ctx.object.silhouette), inputs)
+
+
+@register("search_parts", numeric=True)
+def search_parts(ctx, inputs):
+    """Labelled object pixels the model does not explain with the same part
+    (given part masks or the IUV proxy; none without labels)."""
+    labels = inputs.array("part_labels")
+    if labels is None:
+        return []
+    known = inputs.array("object_mask") & (labels > 0)
+    return _fraction(np.count_nonzero(known & (ctx.object.labels != labels)), inputs)

@@ -1,0 +1,56 @@
+"""Interaction terms: the person and the object together (HOI directions,
+contact, reach, nearness and interpenetration)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import formulas as f
+from .registry import register
+
+
+@register("hoi")
+def hoi(ctx, inputs):
+    """The paper's HOI term: keypoint-to-part-centre directions against the
+    category's expected ones (pairs close in the training statistics)."""
+    stats = ctx.stats
+    gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
+    return f.hoi_residuals(ctx.human.keypoints, ctx.object.part_centres, ctx.object.R, stats["direction"], gate)
+
+
+@register("contact")
+def contact(ctx, inputs):
+    """A wrist on the object's surface (normalised Geman-McClure, in [0, 1))."""
+    o = ctx.options
+    return f.contact_residuals(ctx.human.wrists, ctx.object.raw, sigma=o.contact_sigma_m, distance=ctx.wrist_distance)
+
+
+@register("reach")
+def reach(ctx, inputs):
+    """The object within reach of a wrist, unbounded beyond."""
+    o = ctx.options
+    return f.reach_residuals(ctx.human.wrists, ctx.object.raw, reach=o.reach_m, scale=o.reach_scale_m,
+                             distance=ctx.wrist_distance)
+
+
+def near_radius(options, stats):
+    """The radius (metres) of the near term for a category's HOI statistics:
+    ``near_factor`` times its training scenes' median wrist-to-surface
+    distance."""
+    return options.near_factor * float(stats["wrist_to_surface_m"])
+
+
+@register("near")
+def near(ctx, inputs):
+    """A watched object near the person: within :func:`near_radius` of the
+    nearest keypoint, unbounded beyond."""
+    o = ctx.options
+    return f.reach_residuals(ctx.human.keypoints, ctx.object.raw, reach=near_radius(o, ctx.stats),
+                             scale=o.reach_scale_m)
+
+
+@register("interpenetration")
+def interpenetration(ctx, inputs):
+    """Depth (metres) of each model's samples inside the other."""
+    return (f.interpenetration_residuals(ctx.object.coarse_samples, ctx.human.raw)
+            + f.interpenetration_residuals(ctx.human.coarse_samples, ctx.object.raw))
