@@ -272,3 +272,23 @@ def test_built_problems_are_reused_across_images_with_the_same_result():
     for model in ("human", "object"):
         assert a[model]["parameters"].keys() == b[model]["parameters"].keys()
         assert np.allclose(list(a[model]["parameters"].values()), list(b[model]["parameters"].values()), atol=1e-9)
+
+
+def test_the_search_is_bounded_by_the_templates_size_and_the_fits_depth_range():
+    t = sqfit.load_template("refrigerator")
+    opts = FitOptions()
+    from sqfit.fit.search import SearchSpace
+
+    sp = SearchSpace(t, opts)
+    for a in ("sx", "sy", "sz"):
+        k = sp.names.index(f"log_{a}")
+        assert (math.exp(sp.lo[k]), math.exp(sp.hi[k])) == pytest.approx(t.scale_range)
+    k = sp.names.index("tz")
+    assert (sp.lo[k], sp.hi[k]) == opts.depth_range
+    # a hypothesis pushed past the bounds comes back within them
+    s, t, P = clean_object_scene("refrigerator", 1)
+    search = object_search(t, s)
+    z0 = search.space.from_params(P)
+    z0[search.space.indices("log_scale")] = math.log(3.0)
+    z, _ = search.optimise(z0, search.space.indices("log_scale"), 20)
+    assert np.all(np.exp(z[search.space.indices("log_scale")]) <= t.scale_range[1] + 1e-9)

@@ -54,7 +54,20 @@ class FitOptions:
     budgets, the bounds and the terms' scales.
 
     ``variant`` switches terms on or off as the paper's table and ablations
-    do (:data:`sqfit.fit.recipes.VARIANTS`).
+    do (:data:`sqfit.fit.recipes.VARIANTS`).  Each field is documented by
+    the comment beside it; :meth:`with_overrides` replaces options and
+    weights by name, as ``sqfit.fit(..., name=value)`` and ``sqfit batch
+    --option NAME=VALUE`` do.
+
+    Examples
+    --------
+    >>> o = FitOptions().with_overrides(variant="rigid", hoi=0.5, max_nfev=20)
+    >>> o.flags.rigid, o.weights.hoi, o.max_nfev
+    (True, 0.5, 20)
+    >>> FitOptions(variant="best")
+    Traceback (most recent call last):
+    ...
+    ValueError: variant must be one of full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, got 'best'
     """
 
     variant: str = "full"
@@ -78,9 +91,7 @@ class FitOptions:
                            ("joints", 0.3))
     search_xtol_rel: float = 1e-4  # NLopt's relative parameter tolerance
     # bounds
-    depth_range: tuple = (0.3, 50.0)  # metres: a root outside it has diverged (a failed fit)
-    search_scale_range: tuple = (0.6, 1.6)  # the search's root scale factors
-    search_translation_m: float = 50.0  # the search's |tx|, |ty| bound; depth within (0.1, 100) m
+    depth_range: tuple = (0.3, 50.0)  # metres: the search's depth bounds; a root outside them has diverged
     joint_root_depth_fraction: float = 0.1  # joint stage: the human root within this fraction of its depth ...
     joint_root_slack_m: float = 0.05  # ... plus this, of its own stage's translation
     joint_root_rad: float = 0.35  # ... and within this of its rotation vector
@@ -89,7 +100,6 @@ class FitOptions:
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean
-    assumed_height_m: float = 1.6  # the person's height in the mask when there are no keypoints
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
     reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
     reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond

@@ -9,6 +9,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..geometry.constants import HUMAN_HEIGHT
 from ..geometry.placement import yaw as yaw_matrix
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..templates.human import COCO17
@@ -146,7 +147,7 @@ def torso_start(h, obs, options):
         if m is None or not m.any():
             return np.array([0.0, 0.0, 3.0])
         ys, xs = np.nonzero(m)
-        z = f * options.assumed_height_m / max(np.ptp(ys), 1.0)
+        z = f * HUMAN_HEIGHT / max(np.ptp(ys), 1.0)  # the template's height spans the mask
         c = np.array([xs.mean(), ys.mean()])
     return obs.camera.rays(c[None])[0] * z
 

@@ -43,14 +43,15 @@ class SearchSpace:
     def __init__(self, template, options, rigid=False):
         self.t = template
         self.rigid = rigid
-        lo_s, hi_s = (math.log(s) for s in options.search_scale_range)
-        T = options.search_translation_m
+        # the template's size range and the fit's depth range bound the search
+        lo_s, hi_s = (math.log(s) for s in template.scale_range)
+        z0, z1 = options.depth_range
         P = Parameters()
         for a in "xyz":
             P.add(Parameter(f"rot_{a}", 0.0, -2 * math.pi, 2 * math.pi))
-        P.add(Parameter("tx", 0.0, -T, T))
-        P.add(Parameter("ty", 0.0, -T, T))
-        P.add(Parameter("tz", 1.0, 0.1, 100.0))
+        P.add(Parameter("tx", 0.0, -z1, z1))
+        P.add(Parameter("ty", 0.0, -z1, z1))
+        P.add(Parameter("tz", max(z0, 1.0), z0, z1))
         for a in _SCALES:
             P.add(Parameter(f"log_{a}", 0.0, lo_s, hi_s))
         self.leaves = [p.name for p in template.leaves]
