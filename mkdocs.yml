@@ -3,13 +3,25 @@ site_description: People and articulated objects as trees of superquadrics, fitt
 docs_dir: docs
 nav:
   - Home: index.md
+  - Tutorial: tutorial.md
   - Representation: representation.md
-  - Mesh conversion: conversion.md
-  - Rendering: rendering.md
-  - Synthetic benchmark: dataset.md
-  - Data format: data-format.md
   - Fitting: fitting.md
   - Command line: command-line.md
+  - Data format: data-format.md
   - Results: results.md
   - Benchmarks: benchmarks.md
-  - Dependencies: dependencies.md
+  - API reference: api.md
+  - Development log: development/log.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            members_order: source
+            filters: ["!^_"]

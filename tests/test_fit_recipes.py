@@ -90,3 +90,10 @@ def test_no_module_imports_another_modules_private_names():
     bad = [f"{p.relative_to(PACKAGE)}: {a.name} from {n.module}" for p, _, n in _functions()
            if isinstance(n, ast.ImportFrom) for a in n.names if a.name.startswith("_") and a.name != "__version__"]
     assert bad == []
+
+
+def test_the_fitting_page_shows_the_table_as_the_code_has_it():
+    page = (PACKAGE.parent / "docs" / "fitting.md")
+    if not page.exists():
+        pytest.skip("docs/ is not next to the package (an installed copy)")
+    assert recipes.describe() in page.read_text()

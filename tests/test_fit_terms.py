@@ -13,7 +13,15 @@ from sqfit.observe.maps import outside_distance
 from sqfit.render import render
 
 _O = FitOptions()
-SIGMA, REACH, SCALE = _O.contact_sigma_m, _O.reach_m, _O.reach_scale_m
+SIGMA, REACH, SCALE, TAU = _O.contact_sigma_m, _O.reach_m, _O.reach_scale_m, _O.contact_tau_m
+
+
+def _contact(points, raw):
+    return terms.contact_residuals(terms.contact_distance(points, raw, TAU), SIGMA)
+
+
+def _reach(points, raw):
+    return terms.reach_residuals(terms.contact_distance(points, raw, TAU), REACH, SCALE)
 
 
 @pytest.fixture(scope="module")
@@ -131,19 +139,19 @@ def test_contact_term_pulls_a_held_object_to_the_hand():
     raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
     wrist = (0.0, 0.0, 2.5 - 0.03)  # on the box's front face
     far_wrist = (5.0, 0.0, 2.5)
-    r_touch = terms.contact_residuals([wrist, far_wrist], raw, SIGMA)[0]
+    r_touch = _contact([wrist, far_wrist], raw)[0]
     assert 0.0 <= r_touch < 0.1  # within 3 cm: about d / sigma
-    r_near = terms.contact_residuals([(0.0, 0.0, 2.3)], raw, SIGMA)[0]  # 17 cm off
-    r_far = terms.contact_residuals([(0.0, 0.0, 0.5)], raw, SIGMA)[0]  # 2 m off
+    r_near = _contact([(0.0, 0.0, 2.3)], raw)[0]  # 17 cm off
+    r_far = _contact([(0.0, 0.0, 0.5)], raw)[0]  # 2 m off
     assert r_touch < r_near < r_far <= 1.0  # grows with the distance, bounded by 1
     # numpy and CasADi give the same number
     x = ca.SX.sym("x", 3)
-    f = ca.Function("f", [x], terms.contact_residuals([(x[0], x[1], x[2])], raw, SIGMA))
+    f = ca.Function("f", [x], _contact([(x[0], x[1], x[2])], raw))
     assert float(f([0.0, 0.0, 2.3])) == pytest.approx(r_near, rel=1e-9)
     # a least-squares solve on the contact term alone brings the box back to the hand
     t = ca.SX.sym("t", 3)
     moved = {"b": (box.size, box.eps, t, box.matrix)}
-    prob = LeastSquares(t, {"contact": (1.0, terms.contact_residuals([wrist], moved, SIGMA))})
+    prob = LeastSquares(t, {"contact": (1.0, _contact([wrist], moved))})
     tv, _ = prob.solve(np.array([0.0, 0.0, 2.75]), np.full(3, -10.0), np.full(3, 10.0), 100)
     def gap(t):  # the wrist's distance to the box's front face
         return t[2] - box.size[2] - wrist[2]
@@ -253,12 +261,12 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
     assert len(contour) == 32
     far = P.copy()
     far.set("tz", P["tz"].value + 1.0)
-    cov = [np.sum(np.square(terms.coverage_residuals(contour, terms.primitive_samples(h.pose(Q).raw), cam.K)))
+    cov = [np.sum(np.square(terms.coverage_residuals(contour, terms.primitive_samples(h.pose(Q).raw), cam.K, 1.0)))
            for Q in (P, far)]
     assert np.sqrt(cov[0] / 32) < 1.0  # covered to within a pixel (rms) at the truth
     assert cov[1] > 20 * cov[0]
     valid = np.r_[np.ones(16), np.zeros(16)]
-    half = terms.coverage_residuals(contour, terms.primitive_samples(h.pose(far).raw), cam.K, valid=valid)
+    half = terms.coverage_residuals(contour, terms.primitive_samples(h.pose(far).raw), cam.K, 1.0, valid=valid)
     assert np.all(np.asarray(half[16:]) == 0) and np.sum(np.square(half[:16])) > 0
     # a segmentation that lost the top third of the person
     ys = np.nonzero(mask)[0]
@@ -271,7 +279,7 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
             s = terms.primitive_samples(mm.raw)
             out = {"sil": (1.0, terms.silhouette_residuals(s, cam.K, inp.map("dt"), 4.0))}
             if coverage:
-                out["cov"] = (1.0, terms.coverage_residuals(contour, s, cam.K))
+                out["cov"] = (1.0, terms.coverage_residuals(contour, s, cam.K, 1.0))
             return out
         return fn
 
@@ -286,14 +294,14 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
 def test_reach_term_is_zero_within_reach_and_unbounded_beyond():
     box = sqfit.Superquadric([0.1, 0.15, 0.03], [0.2, 0.2], [0.0, 0.0, 2.5])
     raw = {"b": (box.size, box.eps, box.translation, box.matrix)}
-    near = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 0.2)], raw, REACH, SCALE)[0]  # 20 cm from the face
+    near = _reach([(0.0, 0.0, 2.5 - 0.03 - 0.2)], raw)[0]  # 20 cm from the face
     assert near == 0.0
-    r1 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 1.25)], raw, REACH, SCALE)[0]  # 1.25 m: 1 m beyond reach
-    r2 = terms.reach_residuals([(0.0, 0.0, 2.5 - 0.03 - 2.25)], raw, REACH, SCALE)[0]
+    r1 = _reach([(0.0, 0.0, 2.5 - 0.03 - 1.25)], raw)[0]  # 1.25 m: 1 m beyond reach
+    r2 = _reach([(0.0, 0.0, 2.5 - 0.03 - 2.25)], raw)[0]
     assert r1 == pytest.approx(1.0 / SCALE, rel=0.02)
     assert r2 == pytest.approx(2.0 / SCALE, rel=0.02)
     # the nearer wrist counts
-    assert terms.reach_residuals([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw, REACH, SCALE)[0] == 0.0
+    assert _reach([(0.0, 0.0, 0.2), (0.0, 0.0, 2.3)], raw)[0] == 0.0
 
 
 def _solve_box_translation(blocks_fn, t0):
@@ -344,11 +352,11 @@ def test_reach_term_alone_brings_a_far_object_within_reach():
 
     def blocks(c):
         raw = {"b": (box.size, box.eps, ca.vertcat(*c), box.matrix)}
-        return {"reach": (1.0, terms.reach_residuals([wrist], raw, REACH, SCALE))}
+        return {"reach": (1.0, _reach([wrist], raw))}
 
     xv, prob = _solve_box_translation(blocks, [0.5, 0.3, 4.5])  # about 2.5 m from the wrist
     assert prob.terms([0.5, 0.3, 4.5])["reach"] > 50
-    d = terms.contact_distance([wrist], {"b": (box.size, box.eps, xv, box.matrix)})
+    d = terms.contact_distance([wrist], {"b": (box.size, box.eps, xv, box.matrix)}, TAU)
     assert d <= REACH + 0.01
 
 

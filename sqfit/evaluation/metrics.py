@@ -4,6 +4,15 @@ object rotation and flips, part states, translations and mask IoU.
 Every function takes primitive records (``{"name", "size", "eps",
 "translation", "rotation"}``, camera frame, metres), so results and ground
 truth compare the same way whatever produced them.
+
+Examples
+--------
+>>> import sqfit
+>>> gt = sqfit.load_template("laptop").pose().records()
+>>> round(chamfer_cm(gt, gt), 3)
+0.0
+>>> rotation_error_deg([1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]), is_flip(180.0)
+(180.0, True)
 """
 
 from __future__ import annotations

@@ -138,8 +138,31 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     Returns
     -------
     FitResult
-        ``success=False`` with a reason when a stage failed; invalid input
-        raises ValueError or FileNotFoundError before any optimisation.
+        ``success=False`` with the reason when a stage diverged (a root
+        outside ``FitOptions.depth_range``).
+
+    Raises
+    ------
+    ValueError, FileNotFoundError
+        For invalid input, naming the argument, before any optimisation.
+
+    See Also
+    --------
+    sqfit.fit.recipes.STAGES : the stages this runs, their terms and weights.
+
+    Examples
+    --------
+    A laptop scene of the embedded sample:
+
+    >>> from sqfit.datasets import load
+    >>> from sqfit.datasets.sample import sample_path
+    >>> test = load(sample_path(), "test")
+    >>> s = test[test.ids.index("laptop_0001")]
+    >>> r = fit(s.image, s.masks, s.category, s.keypoints, s.camera)
+    >>> r.success, list(r.stages), sorted(r.part_states)
+    (True, ['human', 'object', 'joint'], ['lid'])
+    >>> r.object.primitives["lid"].size.shape
+    (3,)
     """
     opts = (options or FitOptions()).with_overrides(variant=variant, **overrides)
     obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints)

@@ -167,4 +167,4 @@ class TermContext:
     @cached_property
     def wrist_distance(self):
         """Soft-minimum distance (metres) of the wrists to the object's surface."""
-        return terms.contact_distance(self.human.wrists, self.object.raw)
+        return terms.contact_distance(self.human.wrists, self.object.raw, self.options.contact_tau_m)

@@ -50,7 +50,7 @@ def contour(obs, options, model):
     """Contour points of ``model``'s mask away from the other model's mask."""
     other = "object" if model == "human" else "human"
     n = options.contour_points_human if model == "human" else options.contour_points_object
-    return image_maps.contour_points(obs.masks[model], obs.masks.get(other), n=n)
+    return image_maps.contour_points(obs.masks[model], obs.masks.get(other), n=n, margin=options.contour_margin_px)
 
 
 def _keypoints(ev):

@@ -101,6 +101,10 @@ class FitOptions:
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
+    contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
+    coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances
+    contour_margin_px: int = 3  # contour points this near the other model's mask are left out (maybe occluded)
+    proxy_erode_px: int = 3  # the IUV proxy's seeds: each part's expected region eroded by this
     reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
     reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond
     near_factor: float = 2.0  # near: within this many times the category's median wrist distance

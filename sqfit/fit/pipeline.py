@@ -284,7 +284,8 @@ def proxy_rounds(search, refined, full, steps, obs, options):
 
     edges = image_edges(obs.image)
     for _ in range(options.proxy_rounds):
-        search.part_labels = iuv_proxy_labels(edges, obs.masks["object"], search.render(refined[0][1]))
+        search.part_labels = iuv_proxy_labels(edges, obs.masks["object"], search.render(refined[0][1]),
+                                              erode_px=options.proxy_erode_px)
         cand = sorted((search.optimise(z, full, options.search_evals // 2, steps) for _, z in refined[:2]),
                       key=lambda a: a[1])
         refined = [(cand[0][1], cand[0][0])] + refined[1:]

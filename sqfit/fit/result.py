@@ -15,11 +15,32 @@ from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
 class FitResult:
     """The outcome of :func:`sqfit.fit`.
 
-    ``human`` and ``object`` are posed models (:class:`~sqfit.templates.template.PosedModel`)
-    or None when the image had no such mask; ``part_states`` are the object's
-    leaf joint values (radians or metres); ``terms`` the final value of each
-    term; ``stages`` per stage: evaluations, seconds, success and message.
-    ``success`` is False with a reason in ``message`` when a stage failed.
+    Attributes
+    ----------
+    category, variant : str
+    human, object : PosedModel or None
+        The posed models (:class:`~sqfit.templates.template.PosedModel`), None
+        when the image had no such evidence or the fit failed.
+    success : bool
+        False with the reason in ``message`` when a stage diverged.
+    message : str
+    terms : dict
+        The final value of each term, ``"<stage>/<term>"``.
+    stages : dict
+        Per stage: evaluations, seconds, success and message.
+    id : str or None
+    image : (H, W, 3) uint8 or None
+    camera : Camera or None
+
+    Examples
+    --------
+    A result's JSON form is the ground truth's record format and reads back:
+
+    >>> import json
+    >>> r = FitResult(category="laptop", variant="full", success=False, message="no evidence")
+    >>> d = r.to_dict()
+    >>> d["success"], d["object"], FitResult.from_dict(json.loads(json.dumps(d))).message
+    (False, None, 'no evidence')
     """
 
     category: str

@@ -20,11 +20,27 @@ def project_xy(K, x, y, z):
 
 @dataclass(frozen=True)
 class Camera:
-    """Intrinsics ``K`` (3, 3, pixels) and image size.
+    """A pinhole camera: intrinsics ``K`` and image size.
 
     Use :meth:`default` when the intrinsics are unknown: focal length from a
     50 degree field of view on the longer side, principal point at the image
-    centre.
+    centre.  The camera frame has x right, y down and z forward; pixels
+    have their origin at the centre of the top-left pixel.
+
+    Parameters
+    ----------
+    K : (3, 3) float, pixels
+        The intrinsic matrix (positive focal lengths).
+    width, height : int
+        The image size in pixels.
+
+    Examples
+    --------
+    >>> cam = Camera.default(256, 256)
+    >>> round(cam.focal, 1)
+    274.5
+    >>> cam.project([[0.0, 0.0, 2.0]])
+    array([[127.5, 127.5]])
     """
 
     K: np.ndarray
@@ -53,7 +69,7 @@ class Camera:
     @property
     def focal(self) -> float:
         """Mean focal length in pixels."""
-        return 0.5 * (self.K[0, 0] + self.K[1, 1])
+        return float(0.5 * (self.K[0, 0] + self.K[1, 1]))
 
     def project(self, points):
         """Pixel coordinates (n, 2) of camera-frame points (n, 3)."""

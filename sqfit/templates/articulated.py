@@ -25,7 +25,23 @@ from ..geometry.rotations import (
 
 @dataclass(frozen=True)
 class Parameter:
-    """One named scalar: value, bounds and whether an optimiser may change it."""
+    """One named scalar: value, bounds and whether an optimiser may change it.
+
+    Parameters
+    ----------
+    name : str
+    value : float
+        Finite and within ``[min, max]``.
+    min, max : float
+        Bounds (radians or metres for joints; unbounded by default).
+    vary : bool
+        False holds the value fixed in a fit.
+
+    Examples
+    --------
+    >>> Parameter("door.q", 0.5, 0.0, 1.6).vary
+    True
+    """
 
     name: str
     value: float
@@ -48,7 +64,21 @@ class Parameters:
     """An ordered set of :class:`Parameter`, compiled to a flat vector.
 
     Only parameters with ``vary=True`` enter the vector; fixed ones keep their
-    stored value.
+    stored value.  :meth:`vector` and :meth:`bounds` are what CasADi and
+    NLopt take; :meth:`values` turns a vector (numbers or CasADi symbols)
+    back into named values.
+
+    Parameters
+    ----------
+    params : iterable of Parameter
+
+    Examples
+    --------
+    >>> P = Parameters([Parameter("a", 1.0, 0.0, 2.0), Parameter("b", 3.0, vary=False)])
+    >>> P.vector(), P.bounds()
+    (array([1.]), (array([0.]), array([2.])))
+    >>> P.values([1.5])
+    {'a': np.float64(1.5), 'b': 3.0}
     """
 
     def __init__(self, params=()):

@@ -110,9 +110,27 @@ def _parse_joint(d, kind, where):
 
 
 class Template:
-    """A tree of superquadric parts with its joints; built from a JSON dict.
+    """A tree of superquadric parts with its joints.
 
-    Use :func:`load_template` rather than the constructor.
+    An object has one root part (rotation, translation and per-axis scale)
+    and leaf parts that turn about or slide along their joint's axis within
+    its limits; the human is a 20-part tree.  Use :func:`load_template`
+    rather than the constructor.
+
+    Parameters
+    ----------
+    data : dict
+        The template's JSON data (``sqfit/templates/data/<name>.json``).
+
+    Examples
+    --------
+    >>> t = load_template("laptop")
+    >>> t.part_names, [p.joint.type for p in t.leaves]
+    (['base', 'lid'], ['revolute'])
+    >>> P = t.parameters()
+    >>> P.set("lid.q", 1.2)
+    >>> sorted(t.pose(P).primitives)
+    ['base', 'lid']
     """
 
     def __init__(self, data: dict):
@@ -328,14 +346,41 @@ def template_data(name: str) -> dict:
 
 
 def categories() -> list:
-    """The 18 object categories, in the paper's order."""
+    """The 18 object categories, in the paper's order.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> len(categories()), categories()[:3]
+    (18, ['door', 'refrigerator', 'microwave'])
+    """
     return list(CATEGORIES)
 
 
 def load_template(name: str) -> Template:
     """The template for an object category or ``"human"``.
 
-    Raises ValueError listing the valid names for an unknown one.
+    Parameters
+    ----------
+    name : str
+        One of :func:`categories`, or ``"human"``.
+
+    Returns
+    -------
+    Template
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, listing the valid ones.
+
+    Examples
+    --------
+    >>> load_template("refrigerator").part_names
+    ['body', 'freezer_door', 'door']
     """
     valid = list(CATEGORIES) + ["human"]
     if not isinstance(name, str) or name not in valid:

@@ -98,7 +98,7 @@ def silhouette_residuals(samples, K, lookup, sigma=None):
     return [sigma * d / ops.sqrt(sigma**2 + d * d) for d in res]
 
 
-def coverage_residuals(contour, samples, K, tau=1.0, valid=None):
+def coverage_residuals(contour, samples, K, tau, valid=None):
     """Coverage, the other side of the silhouette: for each observed contour
     point (x, y) the soft-minimum distance (pixels), ``-tau log sum
     exp(-d / tau)``, to the projected model samples, floored at 0 (a point
@@ -198,7 +198,7 @@ def interpenetration_residuals(samples, raw_other):
     return res
 
 
-def contact_distance(points, raw, tau=0.03):
+def contact_distance(points, raw, tau):
     """The soft-minimum distance (metres) from the nearest of ``points`` (the
     wrists) to the surface of the nearest primitive of ``raw`` ``{name: (size,
     eps, t, R)}``.  The distance to a primitive is its EMS radial distance
@@ -220,24 +220,21 @@ def contact_distance(points, raw, tau=0.03):
     return -tau * ops.log(acc + 1e-200)
 
 
-def contact_residuals(points, raw, sigma, distance=None):
-    """Contact: the :func:`contact_distance` ``d`` of the wrists ``points`` to
-    the object ``raw`` as one normalised Geman-McClure residual ``d /
-    sqrt(sigma^2 + d^2)`` in [0, 1): about ``d / sigma`` for a hand near the
-    object, bounded by 1 for a scene where nobody touches it.  ``distance``
-    passes ``d`` when it is already computed."""
-    d = contact_distance(points, raw) if distance is None else distance
+def contact_residuals(d, sigma):
+    """Contact: the :func:`contact_distance` ``d`` (metres) of the wrists to
+    the object as one normalised Geman-McClure residual ``d / sqrt(sigma^2 +
+    d^2)`` in [0, 1): about ``d / sigma`` for a hand near the object,
+    bounded by 1 for a scene where nobody touches it."""
     ops = ops_for(d)
     return [d / ops.sqrt(sigma**2 + d**2)]
 
 
-def reach_residuals(points, raw, reach, scale, distance=None):
-    """Reach: ``max(0, d - reach) / scale`` for the :func:`contact_distance`
-    ``d``.  Where the contact term is bounded (it tolerates a scene with no
-    touch), this one is not: an object of a contact category placed metres
-    from both hands (a small mask read as a large object far away) pays for
-    every metre."""
-    d = contact_distance(points, raw) if distance is None else distance
+def reach_residuals(d, reach, scale):
+    """Reach: ``max(0, d - reach) / scale`` for a :func:`contact_distance`
+    ``d`` (metres).  Where the contact term is bounded (it tolerates a scene
+    with no touch), this one is not: an object of a contact category placed
+    metres from both hands (a small mask read as a large object far away)
+    pays for every metre."""
     ops = ops_for(d)
     return [ops.maximum(d - reach, 0.0) / scale]
 

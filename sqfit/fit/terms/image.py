@@ -55,22 +55,22 @@ def object_silhouette(ctx, inputs):
     return f.silhouette_residuals(ctx.object.samples, K, inputs.map("allowed"))
 
 
-def _coverage(samples, inputs, name, n):
+def _coverage(samples, inputs, name, n, tau):
     K, px = camera(inputs)
     pts, valid = inputs.array(name, (n, 2)), inputs.array(f"{name}_valid", (n,))
-    return [r * px for r in f.coverage_residuals(pts, samples, K, valid=valid)]
+    return [r * px for r in f.coverage_residuals(pts, samples, K, tau, valid=valid)]
 
 
 @register("human_coverage")
 def human_coverage(ctx, inputs):
     """Human-mask contour points the model leaves uncovered (pixels)."""
-    return _coverage(ctx.human.samples, inputs, "human_contour", ctx.options.contour_points_human)
+    return _coverage(ctx.human.samples, inputs, "human_contour", ctx.options.contour_points_human, ctx.options.coverage_tau_px)
 
 
 @register("object_coverage")
 def object_coverage(ctx, inputs):
     """Object-mask contour points the model leaves uncovered (pixels)."""
-    return _coverage(ctx.object.samples, inputs, "object_contour", ctx.options.contour_points_object)
+    return _coverage(ctx.object.samples, inputs, "object_contour", ctx.options.contour_points_object, ctx.options.coverage_tau_px)
 
 
 @register("parts")

@@ -21,16 +21,14 @@ def hoi(ctx, inputs):
 @register("contact")
 def contact(ctx, inputs):
     """A wrist on the object's surface (normalised Geman-McClure, in [0, 1))."""
-    o = ctx.options
-    return f.contact_residuals(ctx.human.wrists, ctx.object.raw, sigma=o.contact_sigma_m, distance=ctx.wrist_distance)
+    return f.contact_residuals(ctx.wrist_distance, ctx.options.contact_sigma_m)
 
 
 @register("reach")
 def reach(ctx, inputs):
     """The object within reach of a wrist, unbounded beyond."""
     o = ctx.options
-    return f.reach_residuals(ctx.human.wrists, ctx.object.raw, reach=o.reach_m, scale=o.reach_scale_m,
-                             distance=ctx.wrist_distance)
+    return f.reach_residuals(ctx.wrist_distance, o.reach_m, o.reach_scale_m)
 
 
 def near_radius(options, stats):
@@ -45,8 +43,8 @@ def near(ctx, inputs):
     """A watched object near the person: within :func:`near_radius` of the
     nearest keypoint, unbounded beyond."""
     o = ctx.options
-    return f.reach_residuals(ctx.human.keypoints, ctx.object.raw, reach=near_radius(o, ctx.stats),
-                             scale=o.reach_scale_m)
+    d = f.contact_distance(ctx.human.keypoints, ctx.object.raw, o.contact_tau_m)
+    return f.reach_residuals(d, near_radius(o, ctx.stats), o.reach_scale_m)
 
 
 @register("interpenetration")
