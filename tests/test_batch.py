@@ -201,7 +201,7 @@ def test_fit_cli_writes_result_glb_and_overlay(dataset, tmp_path):
     assert (out / "image.glb").stat().st_size > 1000
     import cv2
 
-    assert cv2.imread(str(out / "image_overlay.png")).shape == (96, 96, 3)
+    assert cv2.imread(str(out / "image_overlay.png")).shape == (256, 3 * 256, 3)  # the fit, side, top
     r = _cli("fit", str(s / "image.png"), "--object-mask", str(s / "object_mask.png"), "--category", "fridge",
              "--out", str(out))
     assert r.returncode == 2 and "category" in r.stderr

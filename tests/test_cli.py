@@ -39,7 +39,9 @@ def test_render_and_demo_write_pictures(tmp_path):
     assert "| laptop_0001 | yes |" in table
     assert [p.name for p in paths] == ["laptop_0001.png", "laptop_0001.json", "contact_sheet.png"]
     tile = cv2.imread(str(paths[0]))
-    assert tile.shape == (64, 192, 3)
+    # a caption over five panels: photo, observations, the fit, from the side, from above;
+    # at least 256 px each, whatever size asks
+    assert tile.shape == (26 + 256, 5 * 256, 3)
     import json
 
     d = json.loads(paths[1].read_text())

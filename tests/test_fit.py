@@ -27,7 +27,11 @@ def test_bad_input_is_refused_before_any_optimisation(sample, monkeypatch, tmp_p
     cases = [
         (dict(image=img[:, :, 0]), "image"),
         (dict(masks={"human": m["human"][:10]}), "masks"),
-        (dict(masks={"human": m["human"].astype(np.uint8)}), "bool"),
+        (dict(masks={"human": m["human"].astype(np.uint8) * 7}), "not a 0/1 or 0/255 mask"),
+        (dict(masks={"human": m["human"].astype(complex)}), "dtype complex"),
+        (dict(masks={"human": m["human"] * 2.0}), r"in \[0, 1\]"),
+        (dict(image=img[:4, :4]), "at least 8 x 8"),
+        (dict(keypoints=-np.ones((17, 3))), ">= 0"),
         (dict(masks={"human": np.zeros_like(m["human"])}), "empty"),
         (dict(masks={"hands": m["human"]}), "unknown keys"),
         (dict(keypoints=np.zeros((17, 3))), "confidence"),
@@ -48,6 +52,41 @@ def test_bad_input_is_refused_before_any_optimisation(sample, monkeypatch, tmp_p
     with pytest.raises(ValueError, match="unknown fit options"):
         sqfit.fit(img, m, "drawer", kp, bogus_weight=1)
     assert called == []
+
+
+def test_masks_as_people_store_them_give_the_same_fit_inputs(sample):
+    """bool, 0/1 and 0/255 integers, floats in [0, 1] and a label image with
+    its label are the same mask to the fit."""
+    from sqfit.fit.api import check_inputs
+
+    img, m, cat = sample.image, sample.masks, sample.category
+    ref = check_inputs(img, m, cat).masks
+    labels = np.where(m["human"], 3, np.where(m["object"], 5, 0)).astype(np.int32)
+    kinds = [
+        ({k: v.astype(np.uint8) for k, v in m.items()}, None),
+        ({k: v.astype(np.uint8) * 255 for k, v in m.items()}, None),
+        ({k: v * 0.9 + 0.05 for k, v in m.items()}, None),
+        ({"human": labels, "object": labels}, {"human": 3, "object": 5}),
+    ]
+    for masks, labs in kinds:
+        got = check_inputs(img, masks, cat, mask_labels=labs).masks
+        for k in ("human", "object"):
+            expected = labels == labs[k] if labs else ref[k]  # the label image gives overlaps to the person
+            assert np.array_equal(got[k], expected) and got[k].dtype == bool, k
+
+
+def test_a_keypoint_file_with_two_people_gives_the_one_in_the_human_mask(sample, tmp_path):
+    kp = sample.keypoints
+    other = kp.copy()
+    other[:, 0] = np.clip(other[:, 0] + 60, 0, 127)  # beside the person, outside the mask
+    other[:, 2] = 1.0  # and more confident
+    to_coco = lambda a: [float(v) for row in a for v in (row[0], row[1], 2 if row[2] > 0 else 0)]  # noqa: E731
+    path = tmp_path / "people.json"
+    path.write_text(json.dumps([{"keypoints": to_coco(other)}, {"keypoints": to_coco(kp)}]))
+    from sqfit.fit.api import check_inputs
+
+    got = check_inputs(sample.image, sample.masks, sample.category, keypoints=path).keypoints
+    assert np.allclose(got[:, :2][kp[:, 2] > 0], kp[:, :2][kp[:, 2] > 0])
 
 
 def test_a_named_failure_is_a_failed_result_and_a_bug_raises(sample, monkeypatch):
@@ -109,8 +148,13 @@ def test_results_round_trip_and_compare_with_gt_key_by_key(clean_fits, tmp_path)
     back = FitResult.from_dict(json.loads(text))
     assert back.part_states == pytest.approx(r.part_states)
     assert np.allclose(back.object.primitives["door"].translation, r.object.primitives["door"].translation)
-    img = r.overlay()
+    img = r.overlay(views=False)
     assert img.shape == s.image.shape and not np.array_equal(img, s.image)
+    views = r.overlay(size=256)
+    assert views.shape == (256, 3 * 256, 3)  # the photo (square here), from the side, from above
+    for k in (1, 2):  # the side and top views show the models on a grey background
+        panel = views[20:, 256 * k: 256 * (k + 1)]
+        assert np.mean(np.any(panel != 235, axis=2)) > 0.02
     assert r.export(tmp_path / "fit.glb").stat().st_size > 0
     assert "<img" in r._repr_html_()
     for name, st in r.stages.items():

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..datasets.format import (BATCH_FILE, ERROR, RESULT, Dataset, DatasetError, error_path, is_complete,
+from ..datasets.format import (BATCH_FILE, ERROR, RESULT, DatasetError, error_path, is_complete, load,
                                result_path, write_json)
 
 log = logging.getLogger(__name__)
@@ -68,8 +68,15 @@ def sample_inputs(sample, variant):
         rng = np.random.default_rng(zlib.crc32(sample.id.encode()))
         kw["object_keypoints"] = detect_object_keypoints(
             sample.camera.project(centres), (sample.camera.height, sample.camera.width), rng)
-    keypoints = sample.keypoints if np.any(sample.keypoints[:, 2] > 0) else None
+    kp = sample.keypoints
+    keypoints = kp if kp is not None and np.any(kp[:, 2] > 0) else None
     return masks, keypoints, kw
+
+
+def _png(rgb) -> bytes:
+    import cv2
+
+    return cv2.imencode(".png", rgb[:, :, ::-1])[1].tobytes()
 
 
 def _all_finite(obj) -> bool:
@@ -94,21 +101,25 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
 
 
-def fit_sample(root, split, sample_id, variant="full", options=None) -> dict:
-    """Fit one sample of ``root``'s ``split``.  Returns an outcome dict:
-    ``{"id", "ok", "result" (the FitResult dict, or None), "error" (None or
-    {"kind", "message", ...}), "run" {...}}``.  Never raises: a missing or
-    corrupt file, a failed fit and an exception are all outcomes."""
-    from ..datasets.format import read_sample
+def fit_sample(root, split, sample_id, variant="full", options=None, category=None, overlay=False) -> dict:
+    """Fit one sample of ``root``'s ``split`` (a sqfit dataset or a photo
+    folder, whose photos take ``category`` when given).  Returns an outcome
+    dict: ``{"id", "ok", "result" (the FitResult dict, or None), "error"
+    (None or {"kind", "message", ...}), "run" {...}}``, and with ``overlay``
+    the PNG bytes of the fit's picture (``"overlay_png"``).  Never raises: a
+    missing or corrupt file, a failed fit and an exception are all outcomes."""
+    from ..datasets.format import load
     from ..fit import fit
 
     t0 = time.perf_counter()
     out = {"id": sample_id, "ok": False, "result": None, "error": None}
     try:
-        sample = read_sample(Path(root) / "samples" / sample_id, sample_id)
+        sample = load(root, split, category).sample(sample_id)
         masks, keypoints, kw = sample_inputs(sample, variant)
         res = fit(sample.image, masks, sample.category, keypoints, sample.camera, variant=variant,
                   id=sample.id, **kw, **(options or {}))
+        if overlay and res.success:
+            out["overlay_png"] = _png(res.overlay())
         d = res.to_dict()
         finite = _all_finite(d)
         if not res.success:
@@ -170,17 +181,15 @@ def existing_results(out) -> list:
     return sorted(p for p in Path(out).glob(f"*{RESULT}") if p.name != BATCH_FILE)
 
 
-def sample_category(dataset: Dataset, sample_id) -> str:
-    """A sample's category: from its gt.json when there is one, else the id's
-    prefix (sqfit ids are <category>_<number>)."""
-    gt = dataset.root / "samples" / sample_id / "gt.json"
+def sample_category(dataset, sample_id) -> str:
+    """A sample's category, or "?" when it has none (its fit reports that)."""
     try:
-        return json.loads(gt.read_text())["category"]
-    except (OSError, ValueError, KeyError):
-        return sample_id.rsplit("_", 1)[0]
+        return dataset.category_of(sample_id)
+    except DatasetError:
+        return "?"
 
 
-def select_ids(dataset: Dataset, limit=None, per_category=None) -> list:
+def select_ids(dataset, limit=None, per_category=None) -> list:
     """The split's ids in order; ``per_category`` keeps the first K of each
     category, then ``limit`` the first K of what is left."""
     ids = list(dataset.ids)
@@ -198,6 +207,10 @@ def select_ids(dataset: Dataset, limit=None, per_category=None) -> list:
 
 def _write_outcome(out, o, glb=False):
     sid = o["id"]
+    if o.get("overlay_png"):
+        from ..datasets.format import write_bytes
+
+        write_bytes(Path(out) / f"{sid}.png", o["overlay_png"])
     if o["ok"]:
         d = dict(o["result"], run=o["run"])
         if glb:
@@ -368,14 +381,19 @@ def _dask_outcomes(tasks, address, groups=None) -> Iterator[dict]:
 
 
 def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit=None, per_category=None,
-              resume=False, dask=None, glb=False, progress=True, options=None) -> BatchSummary:
-    """Fit the ``split`` of ``dataset`` (a folder) into the folder ``out``.
+              resume=False, dask=None, glb=False, overlays=False, category=None, progress=True,
+              options=None) -> BatchSummary:
+    """Fit the ``split`` of ``dataset`` (a sqfit dataset or a photo folder)
+    into the folder ``out``.
 
     ``workers``: local processes (default: all cores); ``dask``: the address
     of a Dask distributed scheduler instead (``tcp://host:8786``);
     ``limit``: only the first K samples; ``per_category``: only the first K
     of each category; ``resume``: skip samples whose result
-    is complete; ``glb``: also write ``<id>.glb``; ``options``: keyword
+    is complete; ``glb``: also write ``<id>.glb``; ``overlays``: also write
+    ``<id>.png``, the fit over the image with a side and a top view;
+    ``category``: the category of every photo of a photo folder (else its
+    categories.csv); ``options``: keyword
     options of :func:`sqfit.fit`.  KeyboardInterrupt (Ctrl-C, or SIGTERM
     turned into one by the CLI) stops the batch after writing every finished
     result; the summary then says ``interrupted``.
@@ -391,7 +409,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
         raise ValueError(f"limit must be >= 1, got {limit}")
     if per_category is not None and per_category < 1:
         raise ValueError(f"per_category must be >= 1, got {per_category}")
-    ds = Dataset(dataset, split)
+    ds = load(dataset, split, category)
     out = check_results_folder(out)
     for tmp in out.glob(".tmp-*"):  # left by a write that a kill -9 cut short
         tmp.unlink(missing_ok=True)
@@ -403,7 +421,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     write_json(out / BATCH_FILE, {"dataset": str(Path(dataset).resolve()), "split": split, "variant": variant,
                                   "options": options or {}, "samples": len(ids),
                                   "sqfit_version": _version()})
-    tasks = [(str(ds.root), split, i, variant, options) for i in todo]
+    tasks = [(str(ds.root), split, i, variant, options, category, overlays) for i in todo]
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo), disable=not progress, unit="img", dynamic_ncols=True, desc=f"sqfit {variant}")

@@ -14,9 +14,30 @@ from pathlib import Path
 
 import numpy as np
 
-from ..render.pictures import observation_picture
+from ..render.pictures import label, observation_picture
 
 log = logging.getLogger(__name__)
+
+
+def demo_tile(sample, result, metrics, seconds, size=None):
+    """One scene of the contact sheet: the photo, the observations, the fit
+    over the photo, from the side and from above (panels ``size`` px high,
+    at least 256), under a caption with the scene, category and metrics."""
+    import cv2
+
+    size = max(size or 256, 256)
+    up = lambda img: cv2.resize(img, (round(img.shape[1] * size / img.shape[0]), size),  # noqa: E731
+                                interpolation=cv2.INTER_NEAREST)
+    fitted = result.overlay(size=size) if result.success else up(sample.image)
+    row = np.hstack([label(up(sample.image), "photo"), label(up(observation_picture(sample)), "masks, keypoints"),
+                     fitted])
+    f = lambda k: "-" if metrics.get(k) is None else f"{metrics[k]:.1f}"  # noqa: E731
+    text = (f"{sample.id} ({sample.category}): " + ("fitted" if result.success else "failed: " + result.message)
+            + f" | object CD {f('object_chamfer_cm')} cm, human CD {f('human_chamfer_cm')} cm, "
+            f"rotation error {f('rotation_error_deg')} deg, part error {f('part_state_error')} | {seconds:.1f} s")
+    caption = np.full((26, row.shape[1], 3), 255, np.uint8)
+    cv2.putText(caption, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+    return np.vstack([caption, row])
 
 
 DEMO_SCENES = ("refrigerator_0001", "laptop_0001", "drawer_0002")
@@ -44,10 +65,7 @@ def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"
         res = fit(smp.image, smp.masks, smp.category, smp.keypoints, smp.camera, variant=variant, id=smp.id)
         dt = time.perf_counter() - t0
         m = evaluate_sample(res.to_dict(), smp.gt, n=4000) if res.success else {}
-        fitted = res.overlay() if res.success else smp.image
-        tile = np.hstack([smp.image, observation_picture(smp), fitted])
-        if size and size != tile.shape[0]:
-            tile = cv2.resize(tile, (3 * size, size), interpolation=cv2.INTER_AREA)
+        tile = demo_tile(smp, res, m, dt, size)
         tiles.append(tile)
         p = out / f"{smp.id}.png"
         cv2.imwrite(str(p), tile[:, :, ::-1])
@@ -62,7 +80,8 @@ def run_demo(out: Path, size=None, ids=DEMO_SCENES, dataset=None, variant="full"
         log.info("%s fitted in %.1f s", smp.id, dt)
     table = "\n".join(["| scene | success | human CD (cm) | object CD (cm) | rot. err (deg) | part err "
                        "| fitted states | seconds |", "|---|---|---|---|---|---|---|---|", *rows]) + "\n"
-    sheet = np.vstack(tiles)
+    width = max(t.shape[1] for t in tiles)
+    sheet = np.vstack([np.pad(t, ((0, 0), (0, width - t.shape[1]), (0, 0)), constant_values=255) for t in tiles])
     p = out / "contact_sheet.png"
     cv2.imwrite(str(p), sheet[:, :, ::-1])
     paths.append(p)

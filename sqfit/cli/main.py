@@ -119,7 +119,7 @@ def _cmd_batch(args, parser) -> int:
     import signal
 
     from .batch import check_results_folder, existing_results, run_batch
-    from ..datasets.format import Dataset, DatasetError
+    from ..datasets.format import load
     from ..fit.options import VARIANTS
 
     if args.variant not in VARIANTS:
@@ -131,8 +131,8 @@ def _cmd_batch(args, parser) -> int:
     if args.per_category is not None and args.per_category < 1:
         parser.error("--per-category must be >= 1")
     try:
-        Dataset(args.dataset, args.split)
-    except (FileNotFoundError, DatasetError) as exc:
+        load(args.dataset, args.split, args.category)
+    except (FileNotFoundError, ValueError) as exc:  # DatasetError is a ValueError
         parser.error(f"DATASET: {exc}")
     try:
         out = check_results_folder(args.out)
@@ -148,8 +148,9 @@ def _cmd_batch(args, parser) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
     summary = run_batch(args.dataset, out, split=args.split, variant=args.variant, workers=args.workers,
-                        limit=args.limit, per_category=args.per_category, resume=args.resume, dask=args.dask, glb=args.glb,
-                        progress=not args.quiet, options=options)
+                        limit=args.limit, per_category=args.per_category, resume=args.resume, dask=args.dask,
+                        glb=args.glb, overlays=args.overlays, category=args.category, progress=not args.quiet,
+                        options=options)
     print(summary)
     for sid, msg in summary.failures[:20]:
         print(f"  failed {sid}: {msg}", file=sys.stderr)
@@ -273,7 +274,7 @@ def _add_data_commands(sub):
     """demo, convert, synth and render."""
     d = sub.add_parser("demo", help="run the main job on the embedded sample")
     d.add_argument("--out", default="sqfit-demo", help="output folder (default: %(default)s)")
-    d.add_argument("--size", type=int, default=None, help="height of each picture in pixels (default: the sample's)")
+    d.add_argument("--size", type=int, default=None, help="height of each panel in pixels, at least 256 (default: 256)")
     d.set_defaults(func=_cmd_demo)
 
     c = sub.add_parser("convert", help="convert a URDF (one mesh per link) to a sqfit template")
@@ -309,7 +310,8 @@ def _add_fit_commands(sub):
                                    "RESULTS/<id>.json, a failure to RESULTS/<id>.error.json; --resume "
                                    "completes an interrupted batch.  Exit code 1 when a sample failed, "
                                    "130 when interrupted.")
-    b.add_argument("dataset", metavar="DATASET", help="a sqfit dataset folder (sqfit synth)")
+    b.add_argument("dataset", metavar="DATASET",
+                   help="a sqfit dataset folder (sqfit synth) or a photo folder (images/, masks/, keypoints/, ...)")
     b.add_argument("--split", default="test", choices=("train", "test"), help="(default: %(default)s)")
     b.add_argument("--out", required=True, metavar="RESULTS", help="results folder")
     b.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
@@ -321,6 +323,10 @@ def _add_fit_commands(sub):
     b.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="fit on a Dask distributed scheduler, e.g. tcp://10.0.0.1:8786, instead of locally")
     b.add_argument("--glb", action="store_true", help="also write RESULTS/<id>.glb")
+    b.add_argument("--overlays", action="store_true",
+                   help="also write RESULTS/<id>.png: the fit over the image, from the side and from above")
+    b.add_argument("--category", default=None,
+                   help="the category of every photo of a photo folder (else its categories.csv)")
     b.add_argument("--option", action="append", metavar="NAME=VALUE",
                    help="a fit option or weight (docs/fitting.md), e.g. yaw_hypotheses=12; repeatable")
     b.set_defaults(func=_cmd_batch, parser=b)

@@ -52,6 +52,11 @@ def _atomic_write_bytes(path: Path, data: bytes):
         raise
 
 
+def write_bytes(path, data: bytes):
+    """Write ``data`` to ``path`` atomically (a temporary file, then a rename)."""
+    _atomic_write_bytes(Path(path), data)
+
+
 def write_json(path, obj):
     _atomic_write_bytes(Path(path), (json.dumps(obj, indent=1) + "\n").encode())
 
@@ -115,7 +120,8 @@ class Sample:
     """One sample: observations and (when known) ground truth.
 
     ``image`` (H, W, 3) uint8 RGB; ``masks`` {"human", "object"} bool (H, W)
-    observed masks; ``keypoints`` (17, 3) COCO x, y, confidence;
+    observed masks (a photo may lack either); ``keypoints`` (17, 3) COCO x,
+    y, confidence, or None;
     ``camera`` :class:`~sqfit.Camera`; ``gt`` the gt.json dict or None;
     ``folder`` where it was read from.
     """
@@ -203,19 +209,53 @@ class Dataset(Sequence):
     def __len__(self):
         return len(self.ids)
 
+    def sample(self, sid) -> Sample:
+        """The sample ``sid``."""
+        return read_sample(self.root / "samples" / sid, sid)
+
+    def category_of(self, sid) -> str:
+        """A sample's category: from its gt.json when there is one, else the
+        id's prefix (sqfit ids are <category>_<number>)."""
+        try:
+            return json.loads((self.root / "samples" / sid / "gt.json").read_text())["category"]
+        except (OSError, ValueError, KeyError):
+            return sid.rsplit("_", 1)[0]
+
     def __getitem__(self, i):
         if isinstance(i, slice):
             return [self[k] for k in range(*i.indices(len(self)))]
-        sid = self.ids[i]
-        return read_sample(self.root / "samples" / sid, sid)
+        return self.sample(self.ids[i])
 
     def __repr__(self):
         return f"Dataset({str(self.root)!r}, split={self.split!r}, {len(self)} samples)"
 
 
-def load(path, split="test") -> Dataset:
-    """The ``split`` ("train" or "test") of a dataset folder as a lazy sequence
-    of samples (id, category, image, masks, keypoints, camera, gt)."""
+def load(path, split="test", category=None):
+    """A dataset folder's ``split`` as a lazy sequence of samples (id,
+    category, image, masks, keypoints, camera, gt).
+
+    Parameters
+    ----------
+    path : path
+        A sqfit dataset (``sqfit synth``), or a plain photo folder
+        (:mod:`sqfit.datasets.photos`: ``images/``, ``masks/``, ...).
+    split : str
+        "train" or "test"; a photo folder has "test" only.
+    category : str, optional
+        A photo folder's category for every photo (else its categories.csv).
+
+    Returns
+    -------
+    Dataset or PhotoFolder
+    """
+    from .photos import PhotoFolder, is_photo_folder
+
+    if is_photo_folder(path):
+        if split != "test":
+            raise ValueError(f"split: a photo folder has only the split 'test', got {split!r}")
+        return PhotoFolder(path, category)
+    if category is not None:
+        raise ValueError("category is for a photo folder; a sqfit dataset records each sample's category")
     return Dataset(path, split)
 
 

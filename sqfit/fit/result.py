@@ -60,6 +60,19 @@ class FitResult:
         return self.object.template.part_states(self.object.params) if self.object is not None else {}
 
     @property
+    def up(self):
+        """The scene's up axis (3,) in the camera frame: a floor-standing
+        object's (a crouching person's pelvis is tilted), else the fitted
+        person's, else the object's, else None."""
+        from .terms.priors import stands_on_floor
+
+        standing = self.object if self.object is not None and stands_on_floor(self.object.template) else None
+        for m in (standing, self.human, self.object):
+            if m is not None:
+                return matrix_from_axis_angle([m.params[f"rot_{a}"].value for a in "xyz"]) @ np.array([0.0, 1.0, 0.0])
+        return None
+
+    @property
     def seconds(self) -> float:
         return float(sum(s.get("seconds", 0.0) for s in self.stages.values()))
 
@@ -137,21 +150,32 @@ class FitResult:
                     scene.add_geometry(sub.geometry[g], node_name=node, geom_name=node, transform=T)
         return export_scene(scene, path)
 
-    def overlay(self, image=None, alpha=0.55) -> np.ndarray:
-        """The image with the fitted parts rendered over it (H, W, 3) uint8."""
-        from ..render import render
+    def overlay(self, image=None, alpha=0.55, views=True, size=256) -> np.ndarray:
+        """A picture of the fit (uint8 RGB).
+
+        Parameters
+        ----------
+        image : (H, W, 3) uint8, optional
+            The photo (default: the fitted one).
+        alpha : float
+            Opacity of the models over the photo.
+        views : bool
+            True: three labelled panels, ``size`` px high: the fit over the
+            photo, the scene from the side and from above, about the fitted
+            person's up axis (depth, posture and contact errors show only
+            there; the red dot is the photo's camera, when in view).  False: the photo with the models over it, at its size.
+        size : int
+            Panel height in pixels (``views=True``).
+        """
+        from ..render.pictures import fit_views, overlay_records
 
         img = self.image if image is None else image
         if img is None or self.camera is None:
             raise ValueError("overlay needs the image and camera (pass image=...)")
-        models = {k: m for k, m in (("human", self.human), ("object", self.object)) if m is not None}
-        if not models:
-            return np.asarray(img).copy()
-        r = render(models, self.camera)
-        out = np.asarray(img, float).copy()
-        hit = r.instance > 0
-        out[hit] = (1 - alpha) * out[hit] + alpha * r.rgb[hit]
-        return out.astype(np.uint8)
+        records = {k: m.records() for k, m in (("human", self.human), ("object", self.object)) if m is not None}
+        if views:
+            return fit_views(img, self.camera, records, size, alpha, up=self.up)
+        return overlay_records(img, self.camera, records, alpha) if records else np.asarray(img).copy()
 
     def _repr_html_(self) -> str:
         import base64

@@ -101,3 +101,89 @@ def observation_picture(sample):
         if c > 0:
             cv2.circle(img, (int(round(x)), int(round(y))), 2, (255, 255, 0), -1)
     return img
+
+
+# --------------------------------------------------------------------------
+# a fit from three sides
+def _moved(prims, R, t):
+    """Superquadrics moved by ``x -> R x + t``."""
+    from ..geometry.rotations import quaternion_from_matrix
+
+    return [Superquadric(p.size, p.eps, R @ p.translation + t, quaternion_from_matrix(R @ p.matrix)) for p in prims]
+
+
+def view_directions(up):
+    """Directions (photo camera frame) to look from for the side view (the
+    photo camera's right, made level) and the top view (above), and the
+    picture's up for each, given the scene's ``up`` axis (3,)."""
+    u = np.asarray(up, float) / np.linalg.norm(up)
+    right = np.array([1.0, 0.0, 0.0]) - u[0] * u
+    if np.linalg.norm(right) < 1e-6:  # looking straight down: the camera's y is level
+        right = np.array([0.0, 1.0, 0.0]) - u[1] * u
+    right /= np.linalg.norm(right)
+    forward = np.cross(right, u)  # level, away from the photo camera
+    return {"side": (right, u), "top": (u, forward if forward[2] > 0 else -forward)}
+
+
+def view_camera(prims, direction, up, size, fov_deg=40.0):
+    """A camera of ``size`` px looking at the primitives' centre from
+    ``direction`` with ``up`` up in the picture, far enough to see them
+    all: returns ``(camera, R, t)`` with ``p_view = R p + t``."""
+    pts = np.array([p.translation for p in prims])
+    centre = 0.5 * (pts.min(0) + pts.max(0))
+    extent = float(max(np.linalg.norm(pts - centre, axis=1).max() + max(p.size.max() for p in prims), 0.3))
+    dist = 1.15 * extent / math.tan(math.radians(fov_deg) / 2) + extent
+    R, t = look_at(centre + dist * np.asarray(direction, float), centre, up=up)
+    f = 0.5 * size / math.tan(math.radians(fov_deg) / 2)
+    K = np.array([[f, 0.0, (size - 1) / 2], [0.0, f, (size - 1) / 2], [0.0, 0.0, 1.0]])
+    return Camera(K, size, size), R, t
+
+
+def label(img, text):
+    """``img`` with ``text`` on a white band along its top."""
+    import cv2
+
+    out = img.copy()
+    cv2.rectangle(out, (0, 0), (out.shape[1], 18), (255, 255, 255), -1)
+    cv2.putText(out, text, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (20, 20, 20), 1, cv2.LINE_AA)
+    return out
+
+
+def side_view(models, direction, up, size=256):
+    """The models ``[(instance id, [Superquadric])]`` seen from ``direction``
+    with ``up`` up, the photo's camera drawn as a red dot when in view
+    (H, W, 3) uint8."""
+    import cv2
+
+    prims = [p for _, ps in models for p in ps]
+    cam, R, t = view_camera(prims, direction, up, size)
+    r = render([(iid, _moved(ps, R, t)) for iid, ps in models], cam, background=np.full((size, size, 3), 235, np.uint8))
+    img = r.rgb.copy()
+    c = t  # the photo camera's centre, the origin of its frame
+    if c[2] > 0:
+        u, v = cam.project(c[None])[0]
+        if 0 <= u < size and 0 <= v < size:
+            cv2.circle(img, (int(round(u)), int(round(v))), 4, (220, 30, 30), -1)
+    return img
+
+
+def fit_views(image, camera, records_by_model, size=256, alpha=0.55, up=None):
+    """Three labelled panels side by side: the fit over the image, the scene
+    from the side and from above, each ``size`` px high (H, 3 W, 3) uint8.
+    ``up`` (3,) is the scene's up axis in the photo camera's frame (the
+    fitted person's; default: the camera's own up, -y).  Depth, posture and
+    contact errors show only in the last two."""
+    import cv2
+
+    front = overlay_records(image, camera, records_by_model, alpha)
+    h, w = front.shape[:2]
+    front = cv2.resize(front, (max(1, round(w * size / h)), size), interpolation=cv2.INTER_NEAREST if h < size
+                       else cv2.INTER_AREA)
+    models = [(1 if k == "human" else 2, [Superquadric.from_record(r) for r in v])
+              for k, v in records_by_model.items() if v]
+    views = view_directions((0.0, -1.0, 0.0) if up is None else up)
+    panels = [label(front, "fit over the image")]
+    for name, text in (("side", "from the side"), ("top", "from above")):
+        pic = side_view(models, *views[name], size) if models else np.full((size, size, 3), 235, np.uint8)
+        panels.append(label(pic, text))
+    return np.hstack(panels)
