@@ -186,8 +186,49 @@ def test_behave_style_capture(tmp_path):
     assert np.array_equal(s.keypoints[:, 0], np.array(BODY25_TO_COCO17, float))
     assert s.camera.width == 80 and s.camera.height == 60
     (frame / "k1.obj_mask.jpg").unlink()
-    with pytest.raises(DatasetError, match="k1.obj_mask.jpg"):
+    with pytest.raises(DatasetError, match="k1.obj_rend_mask.jpg"):
         load_behave_frame(frame)
+
+
+def behave_capture(root, sequence, kinect="k2", size=(96, 128)):
+    """A frame in BEHAVE's layout: sequences/<sequence>/t0001.000/kN.* and
+    calibs/<Date>/intrinsics/<N>/calibration.json for a 2048 x 1536 colour camera."""
+    H, W = size
+    frame = root / "sequences" / sequence / "t0001.000"
+    frame.mkdir(parents=True)
+    cv2.imwrite(str(frame / f"{kinect}.color.jpg"), np.full((H, W, 3), 90, np.uint8))
+    person, obj = np.zeros((H, W), np.uint8), np.zeros((H, W), np.uint8)
+    person[10:80, 20:50] = 255
+    obj[40:90, 70:120] = 255
+    cv2.imwrite(str(frame / f"{kinect}.person_mask.jpg"), person)
+    cv2.imwrite(str(frame / f"{kinect}.obj_rend_mask.jpg"), obj)
+    inside, outside = np.zeros((25, 3)), np.zeros((25, 3))
+    inside[:, :2], inside[:, 2] = (35.0, 45.0), 0.6  # in the person mask
+    outside[:, :2], outside[:, 2] = (100.0, 10.0), 0.9  # a more confident bystander
+    people = [{"pose_keypoints_2d": p.ravel().tolist()} for p in (outside, inside)]
+    (frame / f"{kinect}.color.json").write_text(json.dumps({"people": people}))
+    calib = root / "calibs" / sequence.split("_")[0] / "intrinsics" / kinect[1:]
+    calib.mkdir(parents=True)
+    (calib / "calibration.json").write_text(json.dumps({"color": {
+        "width": 2048, "height": 1536, "fx": 979.8, "fy": 979.8, "cx": 1018.9, "cy": 779.5}}))
+    return frame
+
+
+def test_behave_frames_as_they_ship(tmp_path):
+    frame = behave_capture(tmp_path, "Date03_Sub04_trashbin")
+    s = load_behave_frame(frame, kinect="k2")
+    assert s.category == "trashcan"  # BEHAVE's trashbin
+    assert s.masks["object"][60, 100] and not s.masks["object"][20, 30] and s.masks["human"][20, 30]
+    assert np.allclose(s.keypoints[s.keypoints[:, 2] > 0, :2], (35.0, 45.0))  # the person in the mask
+    # the capture's intrinsics, scaled to the 128 x 96 copy of the 2048 x 1536 frame
+    assert s.camera.K[0, 0] == pytest.approx(979.8 / 16) and s.camera.width == 128
+    assert s.camera.K[0, 2] == pytest.approx((1018.9 + 0.5) / 16 - 0.5)
+    box = behave_capture(tmp_path / "b", "Date01_Sub02_boxmedium_hand", kinect="k0")
+    assert load_behave_frame(box, kinect="k0").category == "cardboard"
+    chair = behave_capture(tmp_path / "c", "Date01_Sub02_chairwood_sit", kinect="k0")
+    with pytest.raises(ValueError, match="chairwood.*trashbin -> trashcan"):
+        load_behave_frame(chair, kinect="k0")
+    assert load_behave_frame(chair, kinect="k0", category="storage").category == "storage"
 
 
 def test_keypoint_file_formats(tmp_path):

@@ -419,6 +419,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     summary.skipped = len(done_before)
     todo = [i for i in ids if i not in done_before]
     write_json(out / BATCH_FILE, {"dataset": str(Path(dataset).resolve()), "split": split, "variant": variant,
+                                  "category": category,
                                   "options": options or {}, "samples": len(ids),
                                   "sqfit_version": _version()})
     tasks = [(str(ds.root), split, i, variant, options, category, overlays) for i in todo]

@@ -93,8 +93,9 @@ def _cmd_synth(args, parser) -> int:
 
 def _fit_options(args, parser) -> dict:
     """``--option NAME=VALUE`` pairs as keyword options of sqfit.fit (VALUE
-    read as JSON when it parses, else as a string); unknown names are a usage
-    error."""
+    read as JSON or a Python literal when it parses, else as a string);
+    unknown names and values of the wrong type are usage errors."""
+    import ast
     import json
 
     from ..fit.options import FitOptions
@@ -107,7 +108,10 @@ def _fit_options(args, parser) -> dict:
         try:
             opts[name] = json.loads(value)
         except ValueError:
-            opts[name] = value
+            try:
+                opts[name] = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                opts[name] = value
     try:
         FitOptions().with_overrides(**opts)
     except (ValueError, TypeError) as exc:
@@ -165,24 +169,28 @@ def _cmd_eval(args, parser) -> int:
     import json
 
     from .batch import BATCH_FILE
-    from ..datasets.format import Dataset, DatasetError
+    from ..datasets.format import load
+    from ..datasets.photos import PhotoFolder
     from ..evaluation.report import evaluate, format_report, make_plots
 
     for r in args.results:
         if not Path(r).is_dir():
             parser.error(f"RESULTS folder {r} does not exist")
-    dataset = args.dataset
+    dataset, category = args.dataset, args.category
     if dataset is None:  # the dataset the (first) batch fitted
         meta = Path(args.results[0], BATCH_FILE)
         if not meta.exists():
             parser.error("--dataset is needed: RESULTS holds no batch.json naming its dataset")
-        dataset = json.loads(meta.read_text())["dataset"]
+        meta = json.loads(meta.read_text())
+        dataset, category = meta["dataset"], category or meta.get("category")
     try:
-        Dataset(dataset, args.split)
-    except (FileNotFoundError, DatasetError) as exc:
+        ds = load(dataset, args.split, category)
+    except (FileNotFoundError, ValueError) as exc:  # DatasetError is a ValueError
         parser.error(f"--dataset: {exc}")
     if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
+    if isinstance(ds, PhotoFolder):
+        return _eval_without_truth(args, dataset, category)
     rows = evaluate(args.results, dataset, args.split, common=args.common, workers=args.workers,
                     progress=not args.quiet)
     if not rows:
@@ -196,6 +204,21 @@ def _cmd_eval(args, parser) -> int:
     if args.plots:
         for p in make_plots(rows, dataset, args.plots, args.split):
             log.info("wrote %s", p)
+    return 0
+
+
+def _eval_without_truth(args, dataset, category) -> int:
+    """sqfit eval of a photo folder: nothing to score, the per-sample table."""
+    from ..evaluation.report import fit_table, format_fit_table
+
+    print(f"sqfit eval: {dataset} has no ground truth (a photo folder): there is nothing to score. "
+          "The table lists each fit's success, seconds and how well it explains its own masks (IoU).",
+          file=sys.stderr)
+    text = format_fit_table(fit_table(args.results, dataset, category), args.format)
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -337,6 +360,7 @@ def _add_fit_commands(sub):
     e.add_argument("results", metavar="RESULTS", nargs="+", help="results folder(s) of sqfit batch")
     e.add_argument("--dataset", default=None, help="dataset folder (default: the one the batch fitted)")
     e.add_argument("--split", default="test", choices=("train", "test"), help="(default: %(default)s)")
+    e.add_argument("--category", default=None, help="a photo folder's category (as given to sqfit batch)")
     e.add_argument("--format", default="md", choices=("md", "csv", "json"), help="(default: %(default)s)")
     e.add_argument("--output", default=None, help="write the report to this file instead of stdout")
     e.add_argument("--plots", default=None, metavar="DIR", help="write matplotlib plots into DIR")

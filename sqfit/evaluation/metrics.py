@@ -290,3 +290,36 @@ def format_table(summary, fmt="md", metrics=METRICS):
              "|---|---|" + "---|" * len(metrics)]
     lines += [f"| {c} | {v['n']} | " + " | ".join(fmtv(v[m]) for m in metrics) + " |" for c, v in rows]
     return "\n".join(lines) + "\n"
+
+
+def fit_mask_iou(result, masks, camera):
+    """How well a fit explains its own masks: the IoU of each fitted model's
+    visible silhouette (both models rendered together on the fast renderer,
+    so either can hide the other) with the observed mask.
+
+    Parameters
+    ----------
+    result : dict
+        A FitResult dict (``human.primitives``, ``object.primitives``).
+    masks : dict
+        The observed ``{"human", "object"}`` (H, W) bool masks (either may be missing).
+    camera : Camera
+
+    Returns
+    -------
+    dict
+        ``{"human_mask_iou", "object_mask_iou"}``, None where the model or
+        the mask is missing.
+    """
+    from ..render.fast import render_masks
+    from ..render.scene import INSTANCE_IDS
+
+    models = [(INSTANCE_IDS[k], primitives(result[k]["primitives"])) for k in ("human", "object")
+              if (result.get(k) or {}).get("primitives")]
+    seen = render_masks(models, camera) if models else {}
+    out = {}
+    for k in ("human", "object"):
+        m = masks.get(k)
+        ok = k in seen and m is not None and np.any(m)
+        out[f"{k}_mask_iou"] = mask_iou(seen[k], m) if ok else None
+    return out

@@ -323,3 +323,48 @@ def _overlay_grid(best, worst, ds, path, plt, label):
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------
+# results without ground truth (a photo folder)
+def fit_table(folders, dataset, category=None) -> list:
+    """Per-sample rows of results that have no ground truth to score:
+    ``id``, ``folder``, ``success``, ``seconds``, ``human_mask_iou``,
+    ``object_mask_iou`` (how well each fit explains its own masks) and
+    ``message``."""
+    from ..datasets.format import load
+
+    ds = load(dataset, "test", category)
+    rows = []
+    for folder in folders:
+        for r in read_results(folder):
+            d = r["data"]
+            row = {"id": r["id"], "folder": str(folder), "success": r["ok"],
+                   "seconds": float((d.get("run") or {}).get("seconds", d.get("seconds", 0.0)) or 0.0),
+                   "human_mask_iou": None, "object_mask_iou": None, "message": d.get("message", "")}
+            if r["ok"] and r["id"] in ds.ids:
+                s = ds.sample(r["id"])
+                row.update(metrics.fit_mask_iou(d, s.masks, s.camera))
+            rows.append(row)
+    return sorted(rows, key=lambda r: (r["folder"], r["id"]))
+
+
+def format_fit_table(rows, fmt="md") -> str:
+    """:func:`fit_table` rows as markdown, CSV or JSON."""
+    cols = ("id", "success", "seconds", "human_mask_iou", "object_mask_iou", "message")
+    if fmt == "json":
+        return json.dumps(rows, indent=1) + "\n"
+    cell = lambda v: "" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))  # noqa: E731
+    if fmt == "csv":
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([cell(r[c]) for c in cols])
+        return buf.getvalue()
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for r in rows]
+    return "\n".join(lines) + "\n"

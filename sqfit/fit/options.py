@@ -7,6 +7,7 @@ squared residuals.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, replace
 
 from .recipes import VARIANTS
@@ -121,13 +122,43 @@ class FitOptions:
         return VARIANTS[self.variant]
 
     def with_overrides(self, **kw) -> "FitOptions":
-        """A copy with options or weights replaced (unknown names raise)."""
+        """A copy with options or weights replaced; each value is checked
+        against the field's type (a list becomes a tuple), and unknown names
+        or values of the wrong type raise ValueError naming the option."""
         wnames = {f.name for f in fields(Weights)}
         onames = {f.name for f in fields(FitOptions)}
-        w = {k: v for k, v in kw.items() if k in wnames}
-        o = {k: v for k, v in kw.items() if k in onames}
+        w = {k: _coerced(k, v, getattr(self.weights, k)) for k, v in kw.items() if k in wnames}
+        o = {k: (v if k in ("variant", "weights") else _coerced(k, v, getattr(self, k)))
+             for k, v in kw.items() if k in onames}
         bad = set(kw) - wnames - onames
         if bad:
             raise ValueError(f"unknown fit options {sorted(bad)}; options: {sorted(onames)}, weights: {sorted(wnames)}")
         out = replace(self, **o)
         return replace(out, weights=replace(out.weights, **w)) if w else out
+
+
+def _coerced(name, value, default):
+    """``value`` as the type of the field's ``default`` (ValueError naming
+    ``name`` otherwise)."""
+    kind = type(default)
+    try:
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if kind is tuple:
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+                raise TypeError
+            return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        if kind is int:
+            if isinstance(value, bool) or int(value) != value:
+                raise TypeError
+            return int(value)
+        if isinstance(value, (bool, str)):
+            raise TypeError
+        out = kind(value)
+        if kind is float and not math.isfinite(out):
+            raise ValueError
+        return out
+    except (TypeError, ValueError):
+        raise ValueError(f"option {name} must be a {kind.__name__} like {default!r}, got {value!r}") from None
