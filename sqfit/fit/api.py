@@ -102,6 +102,17 @@ def _keypoints(keypoints, human_mask):
 
 
 def _camera(camera, W, H):
+    try:
+        cam = _read_camera(camera, W, H)
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith("camera") else f"camera: {msg}") from None
+    if (cam.width, cam.height) != (W, H):
+        raise ValueError(f"camera is {cam.width} x {cam.height} but the image is {W} x {H}")
+    return cam
+
+
+def _read_camera(camera, W, H):
     if camera is None:
         cam = Camera.default(W, H)
     elif isinstance(camera, Camera):
@@ -120,8 +131,6 @@ def _camera(camera, W, H):
             raise ValueError(f"camera file {path} is not a camera JSON (K, width, height): {exc}") from None
     else:
         raise ValueError("camera must be a sqfit.Camera, a dict with K, width, height, a JSON path or None")
-    if (cam.width, cam.height) != (W, H):
-        raise ValueError(f"camera is {cam.width} x {cam.height} but the image is {W} x {H}")
     return cam
 
 

@@ -91,10 +91,22 @@ class Camera:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Camera":
+        """A camera from ``{"K": (3, 3), "width": int, "height": int}``;
+        ValueError for anything else."""
+        if not isinstance(d, dict):
+            raise ValueError(f"camera must be a dict with K, width and height, got {type(d).__name__}")
         for key in ("K", "width", "height"):
             if key not in d:
                 raise ValueError(f"camera is missing {key!r}")
-        return cls(np.asarray(d["K"], float), int(d["width"]), int(d["height"]))
+        try:
+            K = np.asarray(d["K"], float)
+            size = [d[k] for k in ("width", "height")]
+            if any(isinstance(v, bool) or float(v) != int(v) for v in size):
+                raise ValueError("width and height must be whole numbers")
+            width, height = (int(v) for v in size)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ValueError(f"camera: K must be a (3, 3) matrix and width, height whole numbers: {exc}") from None
+        return cls(K, width, height)
 
 
 def look_at(eye, target, up=(0.0, 1.0, 0.0)):

@@ -91,6 +91,8 @@ def read_people(path):
         people = [_check(a, path) for a in _people(d, path)]
     except (KeyError, TypeError, IndexError) as exc:
         raise ValueError(f"{path}: malformed keypoint record ({type(exc).__name__}: {exc})") from None
+    except ValueError as exc:  # a converter's or numpy's message: say which file
+        raise ValueError(str(exc) if str(path) in str(exc) else f"{path}: {exc}") from None
     if not people:
         raise ValueError(f"keypoints file {path} holds no person")
     return people
