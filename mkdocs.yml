@@ -4,6 +4,7 @@ docs_dir: docs
 nav:
   - Home: index.md
   - Tutorial: tutorial.md
+  - Fit your own photos: photos.md
   - Representation: representation.md
   - Fitting: fitting.md
   - Command line: command-line.md

@@ -121,27 +121,48 @@ BONES = (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_
          ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"))
 
 
-def torso_start(h, obs, options):
-    """Pelvis position from the keypoints (or the mask): the depth is
-    ``f L / l`` for the least foreshortened bones (a bone's image length
-    ``l`` only shrinks when it turns away from the image plane; the second
-    smallest estimate is taken, robust to one bad detection)."""
-    kp, f = obs.keypoints, obs.camera.focal
+def _bone_depths(kp, kp3, f):
+    """Depth estimates ``f L / l`` of the bones whose two ends were detected."""
     idx = {n: i for i, n in enumerate(COCO17)}
-    kp3 = np.asarray(HumanPose(h, h.pose().values).keypoints, float).reshape(17, 3)
     zs = []
-    if kp is not None:
-        for a, b in BONES:
-            i, j = idx[a], idx[b]
-            if kp[i, 2] > 0 and kp[j, 2] > 0:
-                l2 = np.linalg.norm(kp[i, :2] - kp[j, :2])
-                if l2 > 2.0:
-                    zs.append(f * np.linalg.norm(kp3[i] - kp3[j]) / l2)
+    for a, b in BONES:
+        i, j = idx[a], idx[b]
+        if kp[i, 2] > 0 and kp[j, 2] > 0:
+            l2 = np.linalg.norm(kp[i, :2] - kp[j, :2])
+            if l2 > 2.0:
+                zs.append(f * np.linalg.norm(kp3[i] - kp3[j]) / l2)
+    return zs
+
+
+def _spread_depth(kp, kp3, f):
+    """Depth from the spread of the confident keypoints about their centroid
+    against the upright template's (image-plane) spread of the same ones."""
+    ok = kp[:, 2] > 0
+    rms2 = np.sqrt(np.mean(np.sum((kp[ok, :2] - kp[ok, :2].mean(0)) ** 2, axis=1)))
+    rms3 = np.sqrt(np.mean(np.sum((kp3[ok, :2] - kp3[ok, :2].mean(0)) ** 2, axis=1)))
+    return f * rms3 / max(rms2, 1.0)
+
+
+def torso_start(h, obs, options):
+    """Pelvis position from the keypoints (or the mask).
+
+    The depth is ``f L / l`` for the least foreshortened bones (a bone's
+    image length ``l`` only shrinks when it turns away from the image plane;
+    the second smallest estimate is taken, robust to one bad detection).
+    With fewer than two whole bones, it comes from the spread of four or more
+    confident keypoints; with fewer, from the mask's height and the
+    template's (an occluded person's mask is short, so that start is far).
+    """
+    kp, f = obs.keypoints, obs.camera.focal
+    kp3 = np.asarray(HumanPose(h, h.pose().values).keypoints, float).reshape(17, 3)
+    idx = {n: i for i, n in enumerate(COCO17)}
+    zs = _bone_depths(kp, kp3, f) if kp is not None else []
     det = [idx[n] for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder") if kp is not None and kp[idx[n], 2] > 0]
-    if len(zs) >= 2 and det:
-        z = sorted(zs)[1]
+    confident = kp is not None and np.count_nonzero(kp[:, 2] > 0) >= 4
+    if (len(zs) >= 2 and det) or confident:
+        z = sorted(zs)[1] if len(zs) >= 2 else _spread_depth(kp, kp3, f)
         hips = [i for i in det if COCO17[i].endswith("hip")]
-        c = kp[hips or det, :2].mean(0)
+        c = kp[hips or det or list(np.flatnonzero(kp[:, 2] > 0)), :2].mean(0)
     else:
         m = obs.masks.get("human")
         if m is None or not m.any():
