@@ -93,3 +93,16 @@ def test_a_photo_without_an_object_mask_or_a_category(tmp_path):
     assert main(["-q", "batch", str(root), "--out", str(out2), "--workers", "1", "--category", "door"]
                 + [a for o in FAST for a in ("--option", o)]) == 0
     assert json.loads((out2 / "photo01.json").read_text())["category"] == "door"
+
+
+def test_png_masks_stored_as_0_1_and_jpeg_masks_read_alike(tmp_path):
+    from sqfit.observe.readers import read_mask_image
+
+    m = np.zeros((40, 50), np.uint8)
+    m[10:30, 5:25] = 1
+    cv2.imwrite(str(tmp_path / "a.png"), m)
+    cv2.imwrite(str(tmp_path / "b.png"), m * 255)
+    cv2.imwrite(str(tmp_path / "c.jpg"), m * 255, [cv2.IMWRITE_JPEG_QUALITY, 70])
+    a, b, c = (read_mask_image(tmp_path / n) for n in ("a.png", "b.png", "c.jpg"))
+    assert np.array_equal(a, m > 0) and np.array_equal(b, m > 0)
+    assert np.mean(c == (m > 0)) > 0.98  # the JPEG's smeared edges thresholded at 127

@@ -223,13 +223,10 @@ def _eval_without_truth(args, dataset, category) -> int:
 
 
 def _cmd_fit(args, parser) -> int:
-    import json
-
     import cv2
 
     from ..fit import fit
     from ..fit.options import VARIANTS
-    from ..geometry.camera import Camera
     from ..observe.readers import read_image, read_mask_image
 
     if args.variant not in VARIANTS:
@@ -243,16 +240,7 @@ def _cmd_fit(args, parser) -> int:
         masks["human"] = read_mask_image(args.human_mask)
     if args.object_mask:
         masks["object"] = read_mask_image(args.object_mask)
-    camera = None
-    if args.camera:
-        cp = Path(args.camera)
-        if not cp.exists():
-            raise FileNotFoundError(f"--camera file not found: {cp}")
-        try:
-            camera = Camera.from_dict(json.loads(cp.read_text()))
-        except (ValueError, TypeError, KeyError) as exc:
-            raise ValueError(f"--camera {cp} is not a camera JSON (K, width, height): {exc}") from None
-    res = fit(image, masks, args.category, args.keypoints, camera, variant=args.variant,
+    res = fit(image, masks, args.category, args.keypoints, args.camera, variant=args.variant,
               id=Path(args.image).stem, **options)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry.camera import Camera
-from ..observe.readers import read_image, read_keypoints
+from ..observe.readers import read_image, read_keypoints, read_mask_image
 from ..templates.template import CATEGORIES
 from .format import DatasetError, Sample, read_json
 
@@ -58,13 +58,12 @@ def _mask(root, sid, which, shape):
         path = Path(root) / "masks" / f"{sid}_{which}{suffix}"
         if path.exists():
             try:
-                grey = read_image(path, "mask", grey=True)
+                m = read_mask_image(path)
             except ValueError as exc:
                 raise DatasetError(f"image {sid}: {exc}") from None
-            if grey.shape != shape:
-                raise DatasetError(f"image {sid}: {path.name} is {grey.shape[1]} x {grey.shape[0]}, "
+            if m.shape != shape:
+                raise DatasetError(f"image {sid}: {path.name} is {m.shape[1]} x {m.shape[0]}, "
                                    f"the image {shape[1]} x {shape[0]}")
-            m = grey > (127 if suffix != ".png" else 0)
             return m if m.any() else None
     return None
 

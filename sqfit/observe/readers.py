@@ -148,10 +148,14 @@ def read_image(path, what="image", grey=False):
     return img if grey else img[:, :, ::-1].copy()
 
 
-def read_mask_image(path, threshold=127):
-    """A boolean mask from an image file (PNG or JPEG), thresholded at
-    ``threshold`` on the grey level; JPEG masks need the threshold."""
-    return read_image(path, "mask", grey=True) > threshold
+def read_mask_image(path, threshold=None):
+    """A boolean mask from an image file: nonzero pixels for a lossless file
+    (PNG, BMP, TIFF: 0/1 and 0/255 masks alike), above 127 for a JPEG,
+    whose compression smears the edges; ``threshold`` overrides."""
+    grey = read_image(path, "mask", grey=True)
+    if threshold is None:
+        threshold = 127 if Path(path).suffix.lower() in (".jpg", ".jpeg") else 0
+    return grey > threshold
 
 
 #: What :func:`as_mask` accepts, for its error messages.
