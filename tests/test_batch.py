@@ -14,7 +14,8 @@ import time
 import numpy as np
 import pytest
 
-from sqfit.cli.batch import ERROR, completed_ids, fit_sample, run_batch
+from sqfit.cli.batch import completed_ids, fit_sample, run_batch
+from sqfit.datasets.format import ERROR
 from sqfit.cli.main import main
 
 # a cheap fit: the batch machinery is under test here, not the fit's accuracy

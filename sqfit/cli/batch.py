@@ -20,7 +20,6 @@ need to read the dataset.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import platform
@@ -32,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..datasets.format import (BATCH_FILE, ERROR, RESULT, DatasetError, error_path, is_complete, load,
+from ..datasets.format import (BATCH_FILE, RESULT, DatasetError, error_path, is_complete, load,
                                result_path, write_json)
 
 log = logging.getLogger(__name__)
