@@ -9,7 +9,7 @@ import pytest
 import sqfit
 from sqfit.datasets.synth import make_scene
 from sqfit.fit import FitOptions, FitResult
-from sqfit.fit import pipeline
+from sqfit.fit import failures, pipeline
 from sqfit.evaluation.metrics import evaluate_sample
 from sqfit.datasets.sample import sample_path
 
@@ -91,7 +91,7 @@ def test_a_keypoint_file_with_two_people_gives_the_one_in_the_human_mask(sample,
 
 def test_a_named_failure_is_a_failed_result_and_a_bug_raises(sample, monkeypatch):
     def diverged(*a, **k):
-        raise pipeline.Diverged("object depth diverged to 77.0 m")
+        raise failures.Diverged("object depth diverged to 77.0 m")
 
     monkeypatch.setattr(pipeline, "fit_object", diverged)
     r = sqfit.fit(sample.image, sample.masks, sample.category, sample.keypoints, sample.camera)

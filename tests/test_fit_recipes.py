@@ -9,7 +9,8 @@ import pytest
 
 import sqfit
 from sqfit.datasets.synth import make_scene
-from sqfit.fit import FitOptions, Weights, evidence, pipeline, recipes
+from sqfit.fit import FitOptions, Weights, assembly, evidence, joint, recipes
+from sqfit.fit import object as object_stage
 from sqfit.fit.api import check_inputs
 from sqfit.fit.scene import hoi_statistics
 from sqfit.fit.terms import TERMS
@@ -56,21 +57,21 @@ def test_the_search_and_the_joint_stage_score_shared_terms_alike(category):
             P.set(f"{leaf.name}.{a}", P[f"{t.root.name}.{a}"].value)
     obs = check_inputs(s.image, s.masks, category, s.keypoints, s.camera)
     opts = FitOptions()
-    search = pipeline.make_search(t, obs, opts, H)
+    search = object_stage.make_search(t, obs, opts, H)
     searched = search.loss_terms(search.space.from_params(P))
     stage = recipes.stage("joint")
-    uses = recipes.active_terms(stage, pipeline.conditions(obs, opts, t, True), opts.weights)
-    Qo = pipeline.free_params(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in "sx sy sz".split())})
-    Qh = pipeline.free_params(H, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
-    prob = pipeline.joint_problem(h, Qh, t, Qo, uses, evidence.StageEvidence(obs, opts, stage, human=H),
+    uses = recipes.active_terms(stage, evidence.conditions(obs, opts, t, True), opts.weights)
+    Qo = assembly.free_params(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in "sx sy sz".split())})
+    Qh = assembly.free_params(H, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
+    prob = joint.joint_problem(h, Qh, t, Qo, uses, evidence.StageEvidence(obs, opts, stage, human=H),
                                   hoi_statistics()[category])
-    joint = prob.terms(np.r_[Qo.vector(), Qh.vector()])
+    joint_terms = prob.terms(np.r_[Qo.vector(), Qh.vector()])
     weight = {u.term: getattr(opts.weights, u.weight) for u in uses}
-    shared = set(searched) & set(joint) - {"search_silhouette", "search_coverage", "search_parts"}
+    shared = set(searched) & set(joint_terms) - {"search_silhouette", "search_coverage", "search_parts"}
     expected = {"scale_prior", "floor", "contact", "reach"} if category == "refrigerator" else {"scale_prior", "near"}
     assert shared >= expected
     for k in shared:
-        assert joint[k] / weight[k] == pytest.approx(searched[k], rel=1e-9, abs=1e-12), k
+        assert joint_terms[k] / weight[k] == pytest.approx(searched[k], rel=1e-9, abs=1e-12), k
 
 
 def _functions():

@@ -7,7 +7,7 @@ import pytest
 
 import sqfit
 from sqfit.datasets.synth import make_scene
-from sqfit.fit import FitOptions, pipeline, recipes, scene
+from sqfit.fit import FitOptions, failures, pipeline, recipes, scene
 from sqfit.fit.api import check_inputs
 from sqfit.fit.context import HumanPose
 from sqfit.fit.search import ObjectSearch
@@ -118,15 +118,15 @@ def test_a_diverged_depth_is_a_failed_fit(monkeypatch):
     h = sqfit.load_template("human")
     P = h.parameters()
     P.set("tz", -5.0)
-    with pytest.raises(pipeline.Diverged, match="human depth diverged to -5.0 m"):
-        pipeline.check_depth(P, "human", FitOptions())
+    with pytest.raises(failures.Diverged, match="human depth diverged to -5.0 m"):
+        failures.check_depth(P, "human", FitOptions())
     s = make_scene("drawer", 2, 77, 96)
     real = pipeline.fit_human
 
     def behind(*a, **k):
         Q, info, terms = real(*a, **k)
         Q.set("tz", -3.0)
-        pipeline.check_depth(Q, "human", FitOptions())
+        failures.check_depth(Q, "human", FitOptions())
         return Q, info, terms
 
     monkeypatch.setattr(pipeline, "fit_human", behind)

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..observe import maps as image_maps
 from ..templates.human import COCO17
-from .scene import floor_from_human
+from .scene import floor_from_human, hoi_statistics
+from .terms.priors import stands_on_floor
 
 #: COCO keypoints of the rigid torso and head (the orientation stage).
 RIGID_KEYPOINTS = tuple(i for i, n in enumerate(COCO17) if n.endswith(("shoulder", "hip", "eye", "ear")) or n == "nose")
@@ -117,3 +118,26 @@ def maps(names, ev):
         else:
             raise KeyError(f"no image map {name!r}")
     return out
+
+
+def conditions(obs, options, template, human_fitted, part_labels=None):
+    """``holds(name) -> bool`` for the table's conditions on this image
+    (each computed when asked)."""
+    stats = hoi_statistics().get(template.name) if template is not None else None
+    flags = options.flags
+    tests = {
+        "human": lambda: human_fitted,
+        "keypoints": lambda: obs.keypoints is not None,
+        "human_mask": lambda: "human" in obs.masks,
+        "object_mask": lambda: "object" in obs.masks,
+        "human_contour": lambda: "human" in obs.masks and len(contour(obs, options, "human")) > 0,
+        "object_contour": lambda: "object" in obs.masks and len(contour(obs, options, "object")) > 0,
+        "part_labels": lambda: part_labels is not None and flags.parts,
+        "hoi": lambda: flags.hoi and bool(stats),
+        "contact_category": lambda: bool(stats) and bool(stats.get("contact")),
+        "watch_category": lambda: bool(stats) and not stats.get("contact"),
+        "stands_on_floor": lambda: template is not None and stands_on_floor(template),
+        "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
+        "joint_stage": lambda: options.joint_stage,
+    }
+    return lambda name: bool(tests[name]())

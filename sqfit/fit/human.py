@@ -1,0 +1,159 @@
+"""The human's stages: orientation and depth from four body yaws, every
+joint under a strong prior, then the human mask (stages ``human_orient``,
+``human_pose`` and ``human_mask`` of :data:`sqfit.fit.recipes.STAGES`)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..geometry.constants import HUMAN_HEIGHT
+from ..geometry.placement import yaw as yaw_matrix
+from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+from ..templates.human import COCO17
+from . import evidence, recipes
+from .context import HumanPose, TermContext
+from .evidence import conditions
+from .failures import check_depth
+from .assembly import blocks, bound_problem, free_params, open_values, restore_vary, structure
+from .problem import Inputs, LeastSquares
+from .terms.priors import joint_names
+
+
+def human_problem(h, stage, Q, uses, ev):
+    """The bound least-squares problem of a human stage on ``Q``."""
+    opts = ev.options
+
+    def build():
+        inputs = Inputs()
+        x = ca.SX.sym("x", len(Q.vector()))
+        ctx = TermContext(opts, human=HumanPose(h, open_values(Q, x, inputs, "fixed")))
+        return LeastSquares(x, blocks(uses, ctx, inputs, opts.weights), inputs)
+
+    ev.fixed = {"fixed": Q}
+    return bound_problem((stage.name, h.fingerprint, structure(Q), opts, uses), build, ev)
+
+
+
+BONES = (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_shoulder", "left_hip"),
+         ("right_shoulder", "right_hip"), ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"),
+         ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"), ("left_hip", "left_knee"),
+         ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"))
+
+
+def _bone_depths(kp, kp3, f):
+    """Depth estimates ``f L / l`` of the bones whose two ends were detected."""
+    idx = {n: i for i, n in enumerate(COCO17)}
+    zs = []
+    for a, b in BONES:
+        i, j = idx[a], idx[b]
+        if kp[i, 2] > 0 and kp[j, 2] > 0:
+            l2 = np.linalg.norm(kp[i, :2] - kp[j, :2])
+            if l2 > 2.0:
+                zs.append(f * np.linalg.norm(kp3[i] - kp3[j]) / l2)
+    return zs
+
+
+def _spread_depth(kp, kp3, f):
+    """Depth from the spread of the confident keypoints about their centroid
+    against the upright template's (image-plane) spread of the same ones."""
+    ok = kp[:, 2] > 0
+    rms2 = np.sqrt(np.mean(np.sum((kp[ok, :2] - kp[ok, :2].mean(0)) ** 2, axis=1)))
+    rms3 = np.sqrt(np.mean(np.sum((kp3[ok, :2] - kp3[ok, :2].mean(0)) ** 2, axis=1)))
+    return f * rms3 / max(rms2, 1.0)
+
+
+def torso_start(h, obs, options):
+    """Pelvis position from the keypoints (or the mask).
+
+    The depth is ``f L / l`` for the least foreshortened bones (a bone's
+    image length ``l`` only shrinks when it turns away from the image plane;
+    the second smallest estimate is taken, robust to one bad detection).
+    With fewer than two whole bones, it comes from the spread of four or more
+    confident keypoints; with fewer, from the mask's height and the
+    template's (an occluded person's mask is short, so that start is far).
+    """
+    kp, f = obs.keypoints, obs.camera.focal
+    kp3 = np.asarray(HumanPose(h, h.pose().values).keypoints, float).reshape(17, 3)
+    idx = {n: i for i, n in enumerate(COCO17)}
+    zs = _bone_depths(kp, kp3, f) if kp is not None else []
+    det = [idx[n] for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder") if kp is not None and kp[idx[n], 2] > 0]
+    confident = kp is not None and np.count_nonzero(kp[:, 2] > 0) >= 4
+    if (len(zs) >= 2 and det) or confident:
+        z = sorted(zs)[1] if len(zs) >= 2 else _spread_depth(kp, kp3, f)
+        hips = [i for i in det if COCO17[i].endswith("hip")]
+        c = kp[hips or det or list(np.flatnonzero(kp[:, 2] > 0)), :2].mean(0)
+    else:
+        m = obs.masks.get("human")
+        if m is None or not m.any():
+            return np.array([0.0, 0.0, 3.0])
+        ys, xs = np.nonzero(m)
+        z = f * HUMAN_HEIGHT / max(np.ptp(ys), 1.0)  # the template's height spans the mask
+        c = np.array([xs.mean(), ys.mean()])
+    return obs.camera.rays(c[None])[0] * z
+
+
+def _solve(prob, Q, budget, info):
+    lo, hi = Q.bounds()
+    xv, inf = prob.solve(Q.vector(), lo, hi, budget)
+    info["evaluations"] += inf["evaluations"]
+    return Q.updated(xv), inf, prob.terms(xv)
+
+
+def orientation_starts(h, P, obs, options, info):
+    """Stage human_orient: orientation and depth from four body yaws (one
+    problem, four starting points), sorted by cost."""
+    stage = recipes.stage("human_orient")
+    holds = conditions(obs, options, None, False)
+    Q0 = free_params(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"})
+    prob = human_problem(h, stage, Q0, recipes.active_terms(stage, holds, options.weights),
+                         evidence.StageEvidence(obs, options, stage))
+    yaws = (0.0, math.pi, 0.5 * math.pi, -0.5 * math.pi) if options.human_flip else (0.0,)
+    starts = []
+    for yaw in yaws:
+        Q = Q0.copy()
+        R = matrix_from_axis_angle([math.pi, 0, 0]) @ yaw_matrix(yaw)
+        for ax, v in zip("xyz", axis_angle_from_matrix(R)):
+            Q.set(f"rot_{ax}", float(v))
+        Q, inf, _ = _solve(prob, Q, getattr(options, stage.budget), info)
+        starts.append((inf["cost"], yaw, Q))
+    starts.sort(key=lambda a: a[0])
+    return starts
+
+
+def fit_human(h, obs, options):
+    """Stages human_orient, human_pose and human_mask; returns
+    ``(params, info, term values)``."""
+    t0 = time.perf_counter()
+    P = h.parameters()
+    for k, v in options.relaxed_pose:
+        P.set(k, v)
+    for ax, v in zip("xyz", torso_start(h, obs, options)):
+        P.set(f"t{ax}", float(v))
+    info = {"evaluations": 0}
+    if obs.keypoints is None:
+        info.update(success="human" in obs.masks, message="no keypoints: upright pose from the mask",
+                    seconds=time.perf_counter() - t0)
+        return P, info, {}
+    starts = orientation_starts(h, P, obs, options, info)
+    free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)}
+    holds = conditions(obs, options, None, False)
+    best = None
+    for name in ("human_pose", "human_mask"):
+        stage = recipes.stage(name)
+        if not all(holds(c) for c in stage.when):
+            continue
+        candidates = [Q for _, _, Q in starts[:2]] if stage.starts == "best_orientations" else [best[0]]
+        Qs = [free_params(Q, free) for Q in candidates]
+        prob = human_problem(h, stage, Qs[0], recipes.active_terms(stage, holds, options.weights),
+                             evidence.StageEvidence(obs, options, stage))
+        solved = [_solve(prob, Q, getattr(options, stage.budget), info) for Q in Qs]
+        best = min(solved, key=lambda s: s[1]["cost"])
+    Q, inf, tv = best
+    restore_vary(Q, h)
+    check_depth(Q, "human", options)
+    info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
+    return Q, info, tv

@@ -1,0 +1,98 @@
+"""The object's stage: the search over rotation hypotheses on the fast
+renderer, with the IUV proxy's rounds (stage ``object_search`` of
+:data:`sqfit.fit.recipes.STAGES`)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from . import recipes
+from .context import HumanPose
+from .evidence import conditions
+from .failures import check_depth
+from .scene import floor_from_human, hoi_statistics, human_template, part_label_map
+from .search import ObjectSearch, initial_translation, rotation_hypotheses
+
+
+def make_search(t, obs, options, ph):
+    """The object search of stage object_search on this image."""
+    stage = recipes.stage("object_search")
+    given = obs.parts if (obs.parts and options.flags.parts) else None
+    labels = part_label_map(t, given) if given else None
+    holds = conditions(obs, options, t, ph is not None, labels)
+    uses = recipes.active_terms(stage, holds, options.weights)
+    human = None
+    if ph is not None:
+        floor = floor_from_human(ph)[0] if any(u.term == "floor" for u in uses) else None
+        human = HumanPose(human_template(), ph.values(), floor_point=floor)
+    return ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), options, uses, human,
+                        hoi_statistics().get(t.name), labels)
+
+
+def search_starts(search, options):
+    """Rotation hypotheses, each at the depth where its silhouette's area
+    matches the mask's, and also at the depth of the keypoint (a watched
+    object) or wrist (a held one) nearest the mask; sorted by loss."""
+    near = []
+    active = {u.term for u in search.uses}
+    for term, points in (("near", "keypoints"), ("contact", "wrists")):
+        if term in active:
+            c, ray, _ = search.mask_geometry
+            pts = np.asarray(getattr(search.ctx.human, points), float)
+            p = pts[np.argmin(np.linalg.norm(search.cam.project(pts) - c, axis=1))]
+            near.append(ray * (p[2] / ray[2]))
+    hyps = []
+    for R in rotation_hypotheses(options.yaw_hypotheses, options.elevation_hypotheses):
+        for start in [initial_translation(search, R), *near]:
+            z = search.space.start(R, start)
+            hyps.append((search.loss(z), z))
+    hyps.sort(key=lambda a: a[0])
+    return hyps
+
+
+def refine(search, hyps, options):
+    """The best hypotheses: translation and size first, then everything;
+    then the IUV proxy's rounds.  Returns ``(loss, z)`` sorted."""
+    sp = search.space
+    coarse_steps, steps = sp.steps(options.search_steps_coarse), sp.steps(options.search_steps)
+    coarse = sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), options.search_coarse_evals,
+                                     coarse_steps)[::-1] for _, z in hyps[: max(2 * options.keep_hypotheses, 4)]),
+                    key=lambda a: a[0])
+    full = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
+    refined = sorted((search.optimise(z, full, options.search_evals, steps)[::-1]
+                      for _, z in coarse[: options.keep_hypotheses]), key=lambda a: a[0])
+    return refined, full, steps
+
+
+def proxy_rounds(search, refined, full, steps, obs, options):
+    """The learned-free IUV proxy: segment the object mask along image edges,
+    seeded by the best hypothesis' part layout, then refit the best two."""
+    from ..observe.maps import image_edges, iuv_proxy_labels
+
+    edges = image_edges(obs.image)
+    for _ in range(options.proxy_rounds):
+        search.part_labels = iuv_proxy_labels(edges, obs.masks["object"], search.render(refined[0][1]),
+                                              erode_px=options.proxy_erode_px)
+        cand = sorted((search.optimise(z, full, options.search_evals // 2, steps) for _, z in refined[:2]),
+                      key=lambda a: a[1])
+        refined = [(cand[0][1], cand[0][0])] + refined[1:]
+    return refined
+
+
+def fit_object(t, obs, options, ph=None):
+    """Stage object_search; returns ``(params, info, search)``."""
+    t0 = time.perf_counter()
+    search = make_search(t, obs, options, ph)
+    hyps = search_starts(search, options)
+    refined, full, steps = refine(search, hyps, options)
+    use_proxy = search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0 and t.leaves
+    if use_proxy:
+        refined = proxy_rounds(search, refined, full, steps, obs, options)
+    best_v, best_z = refined[0]
+    P = search.space.to_params(best_z)
+    check_depth(P, "object", options)
+    info = {"evaluations": search.evals, "seconds": time.perf_counter() - t0, "success": True,
+            "message": "", "hypotheses": len(hyps), "loss": float(best_v)}
+    return P, info, search
