@@ -302,27 +302,33 @@ def _safe(label):
 
 
 def _overlay_grid(best, worst, ds, path, plt, label):
-    from ..datasets.format import read_sample
-    from ..fit.result import FitResult
-
-    n = len(best)
-    fig, axes = plt.subplots(2, n, figsize=(2.6 * n + 0.4, 5.6), squeeze=False)
+    n = max(len(best), len(worst))
+    # one fit a row (the fit over the image, from the side, from above): best left, worst right
+    fig, axes = plt.subplots(n, 2, figsize=(15, 2.7 * n + 0.6), squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
-    for k, r in [(k, r) for k, r in enumerate(best)] + [(n + k, r) for k, r in enumerate(worst)]:
-        ax = axes[k // n, k % n]
-        smp = read_sample(ds.root / "samples" / r["id"], r["id"])
-        d = json.loads((Path(r["folder"]) / f"{r['id']}{RESULT}").read_text())
-        res = FitResult.from_dict(d)
-        res.camera = res.camera or smp.camera
-        ax.imshow(res.overlay(smp.image))
-        ax.set_title(f"{r['id']}\nobject CD {r['object_chamfer_cm']:.1f} cm", fontsize=8)
-    axes[0, 0].text(-0.08, 0.5, "best", transform=axes[0, 0].transAxes, rotation=90, va="center", ha="right")
-    axes[1, 0].text(-0.08, 0.5, "worst", transform=axes[1, 0].transAxes, rotation=90, va="center", ha="right")
+    for (col, rows) in ((0, best), (1, worst)):
+        for k, r in enumerate(rows):
+            _overlay_cell(axes[k, col], r, ds)
+    axes[0, 0].set_title("best\n" + axes[0, 0].get_title(), fontsize=9)
+    axes[0, 1].set_title("worst\n" + axes[0, 1].get_title(), fontsize=9)
     fig.suptitle(f"{label}: best and worst fits by object Chamfer")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _overlay_cell(ax, r, ds):
+    """One fit's three panels, titled with its id and object Chamfer."""
+    from ..datasets.format import read_sample
+    from ..fit.result import FitResult
+
+    smp = read_sample(ds.root / "samples" / r["id"], r["id"])
+    d = json.loads((Path(r["folder"]) / f"{r['id']}{RESULT}").read_text())
+    res = FitResult.from_dict(d)
+    res.camera = res.camera or smp.camera
+    ax.imshow(res.overlay(smp.image))
+    ax.set_title(f"{r['id']}: object CD {r['object_chamfer_cm']:.1f} cm", fontsize=9)
 
 
 # --------------------------------------------------------------------------
