@@ -292,3 +292,27 @@ def test_the_search_is_bounded_by_the_templates_size_and_the_fits_depth_range():
     z0[search.space.indices("log_scale")] = math.log(3.0)
     z, _ = search.optimise(z0, search.space.indices("log_scale"), 20)
     assert np.all(np.exp(z[search.space.indices("log_scale")]) <= t.scale_range[1] + 1e-9)
+
+
+def test_the_search_sees_a_large_image_at_its_own_smaller_size():
+    """A 1024 px image is searched at search_max_px (256): the masks shrink
+    with the camera, so a 3D point lands on the same place of the view, and
+    the fit's part labels return to the full size for the joint stage."""
+    from sqfit.fit.object import search_view
+
+    s = make_scene("laptop", 1, 77, 1024)
+    obs = check_inputs(s.image, s.masks, "laptop", s.keypoints, s.camera)
+    view = search_view(obs, 256)
+    assert view.image.shape[:2] == (256, 256) and view.camera.width == 256
+    small = make_scene("laptop", 1, 77, 200)
+    small_obs = check_inputs(small.image, small.masks, "laptop", small.keypoints, small.camera)
+    assert search_view(small_obs, 256) is small_obs  # no larger than the cap: searched as it is
+    p = np.array([[0.1, -0.2, 2.5]])
+    (u, v), (u2, v2) = obs.camera.project(p)[0], view.camera.project(p)[0]
+    assert (u2 + 0.5) == pytest.approx((u + 0.5) / 4) and (v2 + 0.5) == pytest.approx((v + 0.5) / 4)
+    for k in obs.masks:
+        frac = obs.masks[k].mean()
+        assert view.masks[k].mean() == pytest.approx(frac, abs=0.01)
+    r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, yaw_hypotheses=8, search_evals=60)
+    assert r.success and r.stages["object"]["evaluations"] > 0
+    assert "joint/parts" in r.terms  # the IUV proxy's labels, made at 256 px, served the joint stage at 1024

@@ -56,6 +56,10 @@ def fit_joint(h, ph, t, po, obs, options, search):
     t0 = time.perf_counter()
     stage = recipes.stage("joint")
     labels = search.part_labels if search is not None else None
+    if labels is not None and labels.shape != obs.image.shape[:2]:  # the search ran on a smaller view
+        import cv2
+
+        labels = cv2.resize(labels.astype(np.int32), obs.image.shape[1::-1], interpolation=cv2.INTER_NEAREST)
     holds = conditions(obs, options, t, ph is not None, labels)
     uses = recipes.active_terms(stage, holds, options.weights)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}

@@ -5,15 +5,42 @@ renderer, with the IUV proxy's rounds (stage ``object_search`` of
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from ..geometry.camera import Camera
 from . import recipes
 from .context import HumanPose
 from .evidence import conditions
 from .failures import check_depth
 from .scene import floor_from_human, hoi_statistics, human_template, part_label_map
 from .search import ObjectSearch, initial_translation, rotation_hypotheses
+
+
+def search_view(obs, max_px):
+    """``obs`` seen at most ``max_px`` pixels on its longer side: the image,
+    masks and camera scaled down together (the search's terms are fractions
+    of the mask's area, so they do not need the full resolution)."""
+    import cv2
+
+    H, W = obs.image.shape[:2]
+    if max(H, W) <= max_px:
+        return obs
+    w, h = max(1, round(W * max_px / max(H, W))), max(1, round(H * max_px / max(H, W)))
+    sx, sy = w / W, h / H
+    shrink = lambda m: cv2.resize(m.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA) > 0.5  # noqa: E731
+    K = obs.camera.K.copy()
+    K[0] *= sx
+    K[1] *= sy
+    K[0, 2] += 0.5 * sx - 0.5  # pixel centres: u' + 0.5 = s (u + 0.5)
+    K[1, 2] += 0.5 * sy - 0.5
+    masks = {k: m for k, m in ((k, shrink(m)) for k, m in obs.masks.items()) if m.any()}
+    if "object" in obs.masks and "object" not in masks:  # too small to see at max_px: search at full size
+        return obs
+    parts = {k: shrink(m) for k, m in obs.parts.items()} if obs.parts else None
+    return replace(obs, image=cv2.resize(obs.image, (w, h), interpolation=cv2.INTER_AREA), masks=masks,
+                   parts=parts, camera=Camera(K, w, h))
 
 
 def make_search(t, obs, options, ph):
@@ -84,6 +111,7 @@ def proxy_rounds(search, refined, full, steps, obs, options):
 def fit_object(t, obs, options, ph=None):
     """Stage object_search; returns ``(params, info, search)``."""
     t0 = time.perf_counter()
+    obs = search_view(obs, options.search_max_px)
     search = make_search(t, obs, options, ph)
     hyps = search_starts(search, options)
     refined, full, steps = refine(search, hyps, options)

@@ -91,6 +91,7 @@ class FitOptions:
     search_steps: tuple = (("rotation", 0.15), ("translation", 0.03), ("depth", 0.1), ("log_scale", 0.1),
                            ("joints", 0.3))
     search_xtol_rel: float = 1e-4  # NLopt's relative parameter tolerance
+    search_max_px: int = 256  # the search sees the image at most this large (its terms are area fractions)
     # bounds
     depth_range: tuple = (0.3, 50.0)  # metres: the search's depth bounds; a root outside them has diverged
     joint_root_depth_fraction: float = 0.1  # joint stage: the human root within this fraction of its depth ...
