@@ -106,3 +106,14 @@ def test_png_masks_stored_as_0_1_and_jpeg_masks_read_alike(tmp_path):
     a, b, c = (read_mask_image(tmp_path / n) for n in ("a.png", "b.png", "c.jpg"))
     assert np.array_equal(a, m > 0) and np.array_equal(b, m > 0)
     assert np.mean(c == (m > 0)) > 0.98  # the JPEG's smeared edges thresholded at 127
+
+
+def test_a_photo_batch_resumes(tmp_path):
+    root = write_photo_folder(tmp_path / "p", cats=("laptop", "door", "drawer"), size=64)
+    out = tmp_path / "R"
+    fast = [a for o in FAST for a in ("--option", o)]
+    assert main(["-q", "batch", str(root), "--out", str(out), "--workers", "1"] + fast) == 0
+    kept = (out / "photo00.json").read_text()
+    (out / "photo01.json").unlink()  # as if the batch had been killed before writing it
+    assert main(["-q", "batch", str(root), "--out", str(out), "--workers", "1", "--resume"] + fast) == 0
+    assert (out / "photo01.json").exists() and (out / "photo00.json").read_text() == kept  # only the missing one refitted
