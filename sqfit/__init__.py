@@ -10,6 +10,8 @@ from .templates.template import Template, categories, load_template
 from . import datasets
 from .evaluation import metrics
 from .fit import FitOptions, FitResult, fit
+from .posterior import Posterior, SamplerSettings, sample
 
 __all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",
-           "load_template", "datasets", "metrics", "fit", "FitOptions", "FitResult", "__version__"]
+           "load_template", "datasets", "metrics", "fit", "FitOptions", "FitResult", "sample", "Posterior",
+           "SamplerSettings", "__version__"]

@@ -128,8 +128,8 @@ class FitOptions:
         or values of the wrong type raise ValueError naming the option."""
         wnames = {f.name for f in fields(Weights)}
         onames = {f.name for f in fields(FitOptions)}
-        w = {k: _coerced(k, v, getattr(self.weights, k)) for k, v in kw.items() if k in wnames}
-        o = {k: (v if k in ("variant", "weights") else _coerced(k, v, getattr(self, k)))
+        w = {k: coerced(k, v, getattr(self.weights, k)) for k, v in kw.items() if k in wnames}
+        o = {k: (v if k in ("variant", "weights") else coerced(k, v, getattr(self, k)))
              for k, v in kw.items() if k in onames}
         bad = set(kw) - wnames - onames
         if bad:
@@ -138,7 +138,7 @@ class FitOptions:
         return replace(out, weights=replace(out.weights, **w)) if w else out
 
 
-def _coerced(name, value, default):
+def coerced(name, value, default):
     """``value`` as the type of the field's ``default`` (ValueError naming
     ``name`` otherwise)."""
     kind = type(default)

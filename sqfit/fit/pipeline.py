@@ -24,7 +24,8 @@ def run(obs, options, category, id=None):
     from .result import FitResult
 
     h, t = load_template("human"), load_template(category)
-    result = FitResult(category=category, variant=options.variant, id=id, image=obs.image, camera=obs.camera)
+    result = FitResult(category=category, variant=options.variant, id=id, image=obs.image, camera=obs.camera,
+                       observations=obs, options=options)
     ph = po = None
     runs = lambda name, human: all(conditions(obs, options, t, human)(c) for c in recipes.stage(name).when)  # noqa: E731
     try:

@@ -31,6 +31,13 @@ class FitResult:
     id : str or None
     image : (H, W, 3) uint8 or None
     camera : Camera or None
+    posterior : Posterior or None
+        Set by :func:`sqfit.sample`; the JSON form keeps its summary (modes,
+        flip probability, credible intervals, effective sample sizes), not
+        its chain.
+    observations, options
+        The checked inputs and the options of the fit (what
+        :func:`sqfit.sample` needs); not part of the JSON form.
 
     Examples
     --------
@@ -54,6 +61,9 @@ class FitResult:
     id: str | None = None
     image: np.ndarray | None = None
     camera: object = None
+    posterior: object = None
+    observations: object = field(default=None, repr=False)
+    options: object = field(default=None, repr=False)
 
     @property
     def part_states(self) -> dict:
@@ -105,6 +115,8 @@ class FitResult:
         }
         if self.camera is not None:
             d["camera"] = self.camera.to_dict()
+        if self.posterior is not None:
+            d["posterior"] = self.posterior.to_dict()
         return d
 
     def to_json(self, path=None) -> str:
@@ -117,6 +129,7 @@ class FitResult:
     def from_dict(cls, d: dict) -> "FitResult":
         """Rebuild a result (posed models from the named parameters)."""
         from ..geometry.camera import Camera
+        from ..posterior.posterior import Posterior
         from ..templates.template import load_template
 
         def model(md, name):
@@ -132,7 +145,8 @@ class FitResult:
                    human=model(d.get("human"), "human"), object=model(d.get("object"), d["category"]),
                    success=bool(d.get("success", True)), message=d.get("message", ""),
                    terms=dict(d.get("terms", {})), stages=dict(d.get("stages", {})), id=d.get("id"),
-                   camera=Camera.from_dict(d["camera"]) if d.get("camera") else None)
+                   camera=Camera.from_dict(d["camera"]) if d.get("camera") else None,
+                   posterior=Posterior.from_dict(d["posterior"]) if d.get("posterior") else None)
 
     # output ----------------------------------------------------------------------
     def export(self, path) -> Path:

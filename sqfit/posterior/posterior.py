@@ -1,0 +1,258 @@
+"""The :class:`Posterior` that :func:`sqfit.sample` returns: each mode's
+chain, the modes' weights, and what is read off them (credible intervals,
+effective sample sizes, the flip probability), with its JSON form."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.rotations import matrix_from_axis_angle
+
+#: The central credible levels kept in the JSON form (quantiles in percent).
+QUANTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
+#: The derived quantity of every posterior: the object's yaw in the camera's
+#: x-z plane (radians), unwrapped about the best fit's.
+YAW = "yaw"
+
+
+def yaw_of(rotvec) -> float:
+    """The object's yaw: the angle of its front (template +z) in the
+    camera's x-z plane, ``atan2(f_x, f_z)`` (radians)."""
+    f = matrix_from_axis_angle(np.asarray(rotvec, float)[:3])[:, 2]
+    return math.atan2(f[0], f[2])
+
+
+def unwrap(angle, about) -> float:
+    """``angle`` moved by whole turns to within half a turn of ``about``."""
+    return about + (angle - about + math.pi) % (2 * math.pi) - math.pi
+
+
+def weighted_quantiles(values, weights, q_percent):
+    """Quantiles of weighted samples (the weighted empirical distribution,
+    linearly interpolated)."""
+    order = np.argsort(values)
+    v, w = np.asarray(values, float)[order], np.asarray(weights, float)[order]
+    c = (np.cumsum(w) - 0.5 * w) / w.sum()
+    return np.interp(np.asarray(q_percent) / 100.0, c, v)
+
+
+@dataclass
+class ModeChain:
+    """One mode's emcee run.
+
+    Attributes
+    ----------
+    start : (n_search,) array
+        The search vector of the mode's local optimum.
+    chain : (nsteps, nwalkers, ndim) array
+        After burn-in.
+    log_prob : (nsteps, nwalkers) array
+    acceptance : (nwalkers,) array
+    autocorr : (ndim,) array
+        emcee's integrated autocorrelation time per parameter (steps).
+    """
+
+    start: np.ndarray
+    chain: np.ndarray
+    log_prob: np.ndarray
+    acceptance: np.ndarray
+    autocorr: np.ndarray
+
+    @property
+    def flat(self):
+        return self.chain.reshape(-1, self.chain.shape[-1])
+
+    @property
+    def ess(self):
+        """Effective sample size per parameter: walkers times steps over the
+        autocorrelation time."""
+        n, w = self.chain.shape[:2]
+        return n * w / np.maximum(self.autocorr, 1.0)
+
+
+class Posterior:
+    """Samples of the pose posterior of one fit, mode by mode.
+
+    Attributes
+    ----------
+    names, groups : list of str
+        The sampled parameters (the search's names: ``rot_*``, ``t*``,
+        ``log_s*``, ``<leaf>.q``, and ``human.*`` with ``human=True``) and
+        their groups (rotation, translation, depth, log_scale, joints, ...).
+    mode_chains : list of ModeChain
+        Empty for a posterior read from JSON.
+    weights : (K,) array
+        Each mode's posterior mass (importance sampling,
+        :func:`sqfit.posterior.weights.mode_weights`).
+    reference : (ndim,) array
+        The best fit's sampled vector: the flip and the yaw refer to it.
+    info : dict
+        temperature, nwalkers, nsteps, discard, log_evidence,
+        importance_ess, seconds.
+    """
+
+    def __init__(self, names, groups, mode_chains, weights, reference, info, scene=None, summary=None):
+        self.names, self.groups = list(names), list(groups)
+        self.mode_chains = list(mode_chains)
+        self.weights = np.asarray(weights, float)
+        self.reference = np.asarray(reference, float)
+        self.info = dict(info)
+        self._scene = scene  # (search space, template, camera, image, human records, target) for pictures
+        self._summary = summary  # the JSON form, when read back
+
+    # what the chains say ------------------------------------------------------------
+    def _need_chains(self):
+        if not self.mode_chains:
+            raise ValueError("this posterior was read from JSON and keeps no chain; sample again for it")
+
+    @property
+    def chain(self):
+        """Every mode's chain side by side: (nsteps, K * nwalkers, ndim)."""
+        self._need_chains()
+        return np.concatenate([m.chain for m in self.mode_chains], axis=1)
+
+    @property
+    def log_prob(self):
+        self._need_chains()
+        return np.concatenate([m.log_prob for m in self.mode_chains], axis=1)
+
+    @property
+    def acceptance_fraction(self):
+        self._need_chains()
+        return np.concatenate([m.acceptance for m in self.mode_chains])
+
+    @property
+    def autocorr_time(self):
+        """Per mode (K, ndim)."""
+        self._need_chains()
+        return np.array([m.autocorr for m in self.mode_chains])
+
+    @property
+    def ess(self) -> dict:
+        """Effective sample size per parameter, summed over the modes."""
+        if self._summary is not None:
+            return dict(self._summary["ess"])
+        return dict(zip(self.names, np.sum([m.ess for m in self.mode_chains], axis=0).tolist()))
+
+    def samples(self, derived=True):
+        """All samples with their weights: ``(x (N, ndim [+1]), w (N,))``;
+        a mode's samples share its weight; with ``derived`` the last column
+        is the yaw (:data:`YAW`)."""
+        self._need_chains()
+        xs, ws = [], []
+        for m, W in zip(self.mode_chains, self.weights):
+            f = m.flat
+            xs.append(np.column_stack([f, self._yaws(f)]) if derived else f)
+            ws.append(np.full(len(f), W / len(f)))
+        return np.vstack(xs), np.concatenate(ws)
+
+    def _yaws(self, flat):
+        ref = yaw_of(self.reference[:3])
+        return np.array([unwrap(yaw_of(x[:3]), ref) for x in flat])
+
+    def _flipped(self, flat):
+        f0 = matrix_from_axis_angle(self.reference[:3])[:, 2]
+        return np.array([matrix_from_axis_angle(x[:3])[:, 2] @ f0 < 0 for x in flat])
+
+    @property
+    def flip_probability(self) -> float:
+        """The posterior mass on the object facing the other way from the
+        best fit (its front more than 90 degrees from the fit's)."""
+        if self._summary is not None:
+            return float(self._summary["flip_probability"])
+        return float(sum(W * self._flipped(m.flat).mean() for m, W in zip(self.mode_chains, self.weights)))
+
+    def intervals(self, levels=QUANTILES) -> dict:
+        """Quantiles (``levels`` in percent) per parameter and of the yaw,
+        over all modes by their weights."""
+        if self._summary is not None:
+            return {k: dict(v) for k, v in self._summary["intervals"].items()}
+        x, w = self.samples()
+        return {n: dict(zip((f"{q:g}%" for q in levels), weighted_quantiles(x[:, k], w, levels).tolist()))
+                for k, n in enumerate([*self.names, YAW])}
+
+    @property
+    def modes(self) -> list:
+        """Per mode: ``weight``, ``mean`` and ``intervals`` (5, 25, 50, 75 and
+        95% quantiles) per parameter and of the yaw, ``ess``, ``acceptance``,
+        ``log_prob_max``, ``front`` (3,) and ``flipped`` (against the best fit)."""
+        if self._summary is not None:
+            return [dict(m) for m in self._summary["modes"]]
+        out = []
+        f0 = matrix_from_axis_angle(self.reference[:3])[:, 2]
+        for m, W in zip(self.mode_chains, self.weights):
+            f = m.flat
+            x = np.column_stack([f, self._yaws(f)])
+            q = np.percentile(x, QUANTILES, axis=0)
+            mean = x.mean(axis=0)
+            fr = matrix_from_axis_angle(mean[:3])[:, 2]
+            out.append({"weight": float(W), "mean": dict(zip([*self.names, YAW], mean.tolist())),
+                        "intervals": {n: dict(zip((f"{p:g}%" for p in QUANTILES), q[:, k].tolist()))
+                                      for k, n in enumerate([*self.names, YAW])},
+                        "ess": dict(zip(self.names, m.ess.tolist())), "acceptance": float(m.acceptance.mean()),
+                        "log_prob_max": float(m.log_prob.max()), "front": fr.tolist(), "flipped": bool(fr @ f0 < 0)})
+        return out
+
+    def best_mode(self) -> dict:
+        """The mode of the largest weight."""
+        return max(self.modes, key=lambda m: m["weight"])
+
+    # forms ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The JSON form: the modes, the flip probability, the credible
+        intervals and the effective sample sizes; not the chain."""
+        if self._summary is not None:
+            return dict(self._summary)
+        return {"parameters": self.names, "groups": self.groups, "flip_probability": self.flip_probability,
+                "intervals": self.intervals(), "ess": self.ess, "modes": self.modes,
+                "reference": self.reference.tolist(), "yaw_reference": yaw_of(self.reference[:3]), **self.info}
+
+    @classmethod
+    def from_dict(cls, d) -> "Posterior":
+        """A posterior read from its JSON form (no chain)."""
+        return cls(d["parameters"], d["groups"], [], [m["weight"] for m in d["modes"]], d["reference"],
+                   {k: d[k] for k in ("temperature", "nwalkers", "nsteps", "discard", "log_evidence",
+                                      "importance_ess", "seconds") if k in d}, summary=dict(d))
+
+    def summary(self):
+        """A table like ArviZ's: per parameter the weighted mean, standard
+        deviation, 5/50/95% quantiles and the effective sample size.
+
+        Returns
+        -------
+        SummaryTable
+            Prints as text, shows as HTML in a notebook, ``to_pandas()``.
+        """
+        from .plots import SummaryTable
+
+        return SummaryTable.of(self)
+
+    def to_arviz(self, mode=None):
+        """The chain of one mode (default: the heaviest) as ArviZ
+        InferenceData: chains are emcee's walkers, draws its steps after
+        burn-in.  A mode's weight is not part of InferenceData; combine
+        modes with :attr:`weights`."""
+        from .plots import to_arviz
+
+        return to_arviz(self, mode)
+
+    def corner(self, **kwargs):
+        """A corner plot (the corner package) of the weighted samples, the
+        best fit marked."""
+        from .plots import corner_plot
+
+        return corner_plot(self, **kwargs)
+
+    def draw(self, image=None, size=192):
+        """The modes drawn over the image and from the side and above, one
+        row per mode with its weight (uint8 RGB)."""
+        from .plots import draw_modes
+
+        return draw_modes(self, image, size)
+
+    def __repr__(self) -> str:
+        return (f"Posterior({len(self.weights)} modes, weights={np.round(self.weights, 3).tolist()}, "
+                f"flip_probability={self.flip_probability:.3f})")

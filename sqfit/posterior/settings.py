@@ -1,0 +1,60 @@
+"""Every setting of :func:`sqfit.sample` in one documented place: the
+likelihood's temperature and noise scales, the sampler's size, how the modes
+are found and how their weights are estimated."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+from ..fit.options import coerced
+
+
+@dataclass(frozen=True)
+class SamplerSettings:
+    """Settings of the posterior sampler.
+
+    The log-likelihood is the object search's own loss (the stage table's
+    ``object_search`` terms and weights) over ``temperature``:
+    ``log p = -loss / temperature``.  The loss is a weighted sum of area
+    fractions of the object mask and of priors, so it has no natural noise
+    scale; one temperature is chosen on a training split
+    (``sqfit calibrate-posterior``, docs/posterior.md) and never on a test
+    split.  With ``human=True`` the person's keypoints add
+    ``-0.5 * sum r^2 / keypoint_noise_px^2`` (``r`` the keypoint term's
+    Geman-McClure residuals, pixels at 256 px).
+
+    Examples
+    --------
+    >>> s = SamplerSettings().with_overrides(nsteps=100)
+    >>> s.nsteps, s.walkers_per_parameter
+    (100, 4)
+    """
+
+    temperature: float = 0.01  # the loss's temperature (chosen on a training split)
+    keypoint_noise_px: float = 8.0  # human=True: the keypoints' noise scale, pixels at 256 px
+    walkers_per_parameter: int = 4  # default nwalkers: this many per sampled parameter
+    nsteps: int = 500  # default steps per mode
+    discard_fraction: float = 0.3  # the first steps dropped as burn-in
+    # the walkers' initial spread about a mode, per parameter group
+    start_spread: tuple = (("rotation", 0.03), ("translation", 0.01), ("depth", 0.03), ("log_scale", 0.02),
+                           ("joints", 0.05), ("human_rotation", 0.02), ("human_translation", 0.01))
+    # modes: the fit, and the fit turned about the object's up axis by these
+    mode_yaws_deg: tuple = (0.0, 180.0, 90.0, -90.0)
+    mode_evals: int = 300  # NLopt evaluations to bring each candidate to its local optimum
+    mode_window: float = 25.0  # a candidate this far (log probability) below the best is dropped
+    mode_distinct_deg: float = 30.0  # optima closer in rotation than this ...
+    mode_distinct_depth: float = 0.1  # ... and in depth than this fraction are one mode
+    # mode weights: importance sampling from a Student-t mixture fitted to the modes' chains
+    proposal_draws: int = 3000  # draws of the importance sampler (all modes together)
+    proposal_dof: float = 4.0  # the Student-t's degrees of freedom
+    proposal_inflation: float = 1.3  # its scale over each mode's sample covariance
+    de_fraction: float = 0.8  # of emcee's moves, differential evolution; the rest DE snooker
+
+    def with_overrides(self, **kw) -> "SamplerSettings":
+        """A copy with settings replaced by name (each checked against its
+        field's type); unknown names raise ValueError."""
+        names = {f.name for f in fields(self)}
+        bad = set(kw) - names
+        if bad:
+            raise ValueError(f"unknown sampler settings {sorted(bad)}; settings: {sorted(names)}")
+        return replace(self, **{k: coerced(k, v, getattr(self, k)) for k, v in kw.items()})

@@ -1,0 +1,135 @@
+"""The log posterior that :func:`sqfit.sample` draws from.
+
+Its log-likelihood is the object search's own loss (the terms and weights
+of stage ``object_search`` in :data:`sqfit.fit.recipes.STAGES`) over the
+temperature of :class:`~sqfit.posterior.settings.SamplerSettings`; its
+log-prior is flat inside the search's bounds and the template's joint
+limits and ``-inf`` outside, returned before anything is posed.  With the
+human's root sampled as well, the person's keypoints join the likelihood and
+the interaction priors see the moved person.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..fit.context import HumanPose, TermContext, root_matrix
+from ..fit.problem import NumericInputs
+from ..fit.scene import floor_from_human, human_template
+from ..fit.terms import TERMS, sum_of_squares
+
+#: The sampled human root parameters (``human=True``), each with its group.
+HUMAN_ROOT = (("human.rot_x", "human_rotation"), ("human.rot_y", "human_rotation"),
+              ("human.rot_z", "human_rotation"), ("human.tx", "human_translation"),
+              ("human.ty", "human_translation"), ("human.tz", "human_translation"))
+
+
+class Target:
+    """``log p(x)`` over the named sampled parameters.
+
+    Parameters
+    ----------
+    search : ObjectSearch
+        The fit's object search on this image (its terms, weights, masks).
+    settings : SamplerSettings
+    human : Parameters, optional
+        The fitted person's parameters; when given with ``obs``, the
+        person's root is sampled too.
+    obs : Observations, optional
+        The fit's observations (the keypoints and camera), for ``human``.
+    """
+
+    def __init__(self, search, settings, human=None, obs=None):
+        self.search, self.settings = search, settings
+        sp = search.space
+        self.index = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
+        self.names = [sp.names[k] for k in self.index]
+        self.groups = [sp.group_of[k] for k in self.index]
+        lo, hi = list(sp.lo[self.index]), list(sp.hi[self.index])
+        self._human = None
+        if human is not None and obs is not None and obs.keypoints is not None:
+            self._human = _HumanRoot(human, obs, search.options, settings)
+            for (name, group), v in zip(HUMAN_ROOT, self._human.x0):
+                self.names.append(name)
+                self.groups.append(group)
+                span = math.pi if group == "human_rotation" else 1.0
+                lo.append(v - span)
+                hi.append(v + span)
+        self.lo, self.hi = np.array(lo), np.array(hi)
+        self.n_object = len(self.index)
+        self.base = np.array([p.value for p in sp.params])
+
+    @property
+    def ndim(self) -> int:
+        return len(self.names)
+
+    def split(self, x):
+        """The search vector ``z`` and the human root (or None) of ``x``."""
+        z = self.base.copy()
+        z[self.index] = x[: self.n_object]
+        return z, (x[self.n_object:] if self._human is not None else None)
+
+    def join(self, z, human_root=None):
+        """The sampled vector of a search vector ``z`` (and the human's root,
+        default the fitted one)."""
+        x = list(np.asarray(z, float)[self.index])
+        if self._human is not None:
+            x += list(self._human.x0 if human_root is None else human_root)
+        return np.array(x)
+
+    def energy(self, x) -> float:
+        """The weighted loss at ``x`` (no bounds check)."""
+        z, h = self.split(np.asarray(x, float))
+        s = self.search
+        if h is None:
+            return float(s.loss(z))
+        ctx = TermContext(s.ctx.options, s.t, s.ctx.stats, self._human.pose(h), s.pose(z))
+        loss = sum(s.weights[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
+        return float(loss) + self._human.keypoint_energy(ctx.human) * self.settings.temperature
+
+    def inside(self, x) -> bool:
+        return bool(np.all(x >= self.lo) and np.all(x <= self.hi))
+
+    def __call__(self, x) -> float:
+        """``log p(x)``: ``-inf`` outside the bounds (before posing), else
+        ``-energy / temperature``.  ``x`` is a vector or emcee's dict of
+        named values."""
+        if isinstance(x, dict):
+            x = np.array([x[n] for n in self.names], float)
+        x = np.asarray(x, float)
+        if not self.inside(x):
+            return -np.inf
+        return -self.energy(x) / self.settings.temperature
+
+
+class _HumanRoot:
+    """The fitted person with a moving root: its pose, floor and keypoint
+    log-likelihood."""
+
+    def __init__(self, human, obs, options, settings):
+        self.t = human_template()
+        self.values = human.values()
+        self.x0 = np.array([self.values[n.split(".", 1)[1]] for n, _ in HUMAN_ROOT])
+        p0, _ = floor_from_human(human)
+        R0 = root_matrix(self.values)
+        self.floor_local = R0.T @ (p0 - self.x0[3:])
+        sigma = options.weights.keypoint_sigma_px * obs.scale
+        self.inputs = NumericInputs({"K": obs.camera.K, "px": [1.0 / obs.scale], "keypoints": obs.keypoints,
+                                     "keypoints_sigma": [sigma]})
+        self.noise = settings.keypoint_noise_px
+
+    def pose(self, h):
+        v = dict(self.values)
+        for (name, _), value in zip(HUMAN_ROOT, h):
+            v[name.split(".", 1)[1]] = float(value)
+        floor = np.asarray(h[3:6]) + root_matrix(v) @ self.floor_local
+        return HumanPose(self.t, v, floor_point=floor)
+
+    def keypoint_energy(self, pose):
+        """``0.5 * sum r^2 / noise^2`` of the keypoint term (in units of the
+        log-likelihood, so the caller does not temper it)."""
+        ctx = TermContext(None, human=pose)
+        r = TERMS["keypoints"](ctx, self.inputs)
+        return 0.5 * sum_of_squares(r) / self.noise**2
