@@ -7,6 +7,9 @@ nav:
   - Fit your own photos: photos.md
   - Representation: representation.md
   - Fitting: fitting.md
+  - Posterior: posterior.md
+  - "Notebook: uncertainty analysis": notebooks/uncertainty_analysis.ipynb
+  - "Notebook: calibration": notebooks/calibration.ipynb
   - Command line: command-line.md
   - Data format: data-format.md
   - Results: results.md
@@ -15,6 +18,12 @@ nav:
   - Development log: development/log.md
 plugins:
   - search
+  # the notebooks are committed without outputs and executed when the site is
+  # built; SQFIT_DOCS_EXECUTE=false builds without running them (the tests run them with nbclient)
+  - mkdocs-jupyter:
+      execute: !ENV [SQFIT_DOCS_EXECUTE, true]
+      include: ["notebooks/*.ipynb"]
+      allow_errors: false
   - mkdocstrings:
       handlers:
         python:

@@ -45,7 +45,13 @@ def test_the_readme_example_runs(tmp_path, monkeypatch):
 
 @pytest.mark.skipif(shutil.which("mkdocs") is None, reason="mkdocs is not installed (the docs extra)")
 def test_the_docs_build_strictly(tmp_path):
+    import os
+
+    # the notebooks are run by tests/test_notebooks.py; here the site is built without running them
+    env = {**os.environ, "SQFIT_DOCS_EXECUTE": "false"}
     r = subprocess.run(["mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (tmp_path / "site" / "api" / "index.html").exists()
+    for name in ("uncertainty_analysis", "calibration"):
+        assert (tmp_path / "site" / "notebooks" / name / "index.html").exists()

@@ -100,9 +100,12 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
 
 
-def fit_sample(root, split, sample_id, variant="full", options=None, category=None, overlay=False) -> dict:
+def fit_sample(root, split, sample_id, variant="full", options=None, category=None, overlay=False,
+               posterior=None) -> dict:
     """Fit one sample of ``root``'s ``split`` (a sqfit dataset or a photo
-    folder, whose photos take ``category`` when given).  Returns an outcome
+    folder, whose photos take ``category`` when given); with ``posterior``
+    (a dict of :func:`sqfit.sample` keywords, possibly empty) also sample
+    the fit's posterior, seeded by the sample's id.  Returns an outcome
     dict: ``{"id", "ok", "result" (the FitResult dict, or None), "error"
     (None or {"kind", "message", ...}), "run" {...}}``, and with ``overlay``
     the PNG bytes of the fit's picture (``"overlay_png"``).  Never raises: a
@@ -119,7 +122,10 @@ def fit_sample(root, split, sample_id, variant="full", options=None, category=No
                   id=sample.id, **kw, **(options or {}))
         if overlay and res.success:
             out["overlay_png"] = _png(res.overlay())
+        posterior_error = _sample_posterior(res, posterior) if posterior is not None and res.success else None
         d = res.to_dict()
+        if posterior_error:
+            d["posterior_error"] = posterior_error
         finite = _all_finite(d)
         if not res.success:
             out["error"] = {"kind": "fit failed", "message": res.message}
@@ -138,6 +144,22 @@ def fit_sample(root, split, sample_id, variant="full", options=None, category=No
     out["run"] = {"seconds": time.perf_counter() - t0, "peak_rss_mb": _peak_rss_mb(),
                   "host": platform.node(), "pid": os.getpid()}
     return out
+
+
+def _sample_posterior(res, settings):
+    """Sample ``res``'s posterior in place (seeded by its id); returns None,
+    or the reason when the sampler refused (the fit itself stands)."""
+    import zlib
+
+    from ..posterior import sample
+
+    if res.object is None:
+        return "no object to sample"
+    try:
+        sample(res, rng=zlib.crc32(str(res.id).encode()), **settings)
+    except ValueError as exc:  # the sampler's named refusals: no finite start, degenerate draws
+        return str(exc)
+    return None
 
 
 # --------------------------------------------------------------------------
@@ -381,7 +403,7 @@ def _dask_outcomes(tasks, address, groups=None) -> Iterator[dict]:
 
 def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit=None, per_category=None,
               resume=False, dask=None, glb=False, overlays=False, category=None, progress=True,
-              options=None) -> BatchSummary:
+              options=None, posterior=None) -> BatchSummary:
     """Fit the ``split`` of ``dataset`` (a sqfit dataset or a photo folder)
     into the folder ``out``.
 
@@ -393,7 +415,8 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     ``<id>.png``, the fit over the image with a side and a top view;
     ``category``: the category of every photo of a photo folder (else its
     categories.csv); ``options``: keyword
-    options of :func:`sqfit.fit`.  KeyboardInterrupt (Ctrl-C, or SIGTERM
+    options of :func:`sqfit.fit`; ``posterior``: sample every fit's
+    posterior with these :func:`sqfit.sample` keywords (a dict, may be empty).  KeyboardInterrupt (Ctrl-C, or SIGTERM
     turned into one by the CLI) stops the batch after writing every finished
     result; the summary then says ``interrupted``.
     """
@@ -419,9 +442,9 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     todo = [i for i in ids if i not in done_before]
     write_json(out / BATCH_FILE, {"dataset": str(Path(dataset).resolve()), "split": split, "variant": variant,
                                   "category": category,
-                                  "options": options or {}, "samples": len(ids),
+                                  "options": options or {}, "posterior": posterior, "samples": len(ids),
                                   "sqfit_version": _version()})
-    tasks = [(str(ds.root), split, i, variant, options, category, overlays) for i in todo]
+    tasks = [(str(ds.root), split, i, variant, options, category, overlays, posterior) for i in todo]
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo), disable=not progress, unit="img", dynamic_ncols=True, desc=f"sqfit {variant}")

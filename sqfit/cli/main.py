@@ -91,32 +91,68 @@ def _cmd_synth(args, parser) -> int:
     return 0
 
 
+def _parse_pairs(items, parser, flag) -> dict:
+    """``NAME=VALUE`` strings as a dict (VALUE read as JSON or a Python
+    literal when it parses, else as a string)."""
+    import ast
+    import json
+
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            parser.error(f"{flag} must be NAME=VALUE, got {item!r}")
+        try:
+            out[name] = json.loads(value)
+        except ValueError:
+            try:
+                out[name] = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                out[name] = value
+    return out
+
+
 def _fit_options(args, parser) -> dict:
     """``--option NAME=VALUE`` pairs as keyword options of sqfit.fit (VALUE
     read as JSON or a Python literal when it parses, else as a string);
     unknown names and values of the wrong type are usage errors."""
-    import ast
-    import json
-
     from ..fit.options import FitOptions
 
-    opts = {}
-    for item in args.option or []:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            parser.error(f"--option must be NAME=VALUE, got {item!r}")
-        try:
-            opts[name] = json.loads(value)
-        except ValueError:
-            try:
-                opts[name] = ast.literal_eval(value)
-            except (ValueError, SyntaxError):
-                opts[name] = value
+    opts = _parse_pairs(args.option, parser, "--option")
     try:
         FitOptions().with_overrides(**opts)
     except (ValueError, TypeError) as exc:
         parser.error(f"--option: {exc}")
     return opts
+
+
+def _posterior_options(args, parser):
+    """None without ``--posterior``; else the :func:`sqfit.sample` keywords
+    of the ``--posterior-option NAME=VALUE`` pairs (sampler settings, or
+    nwalkers, nsteps, human), checked."""
+    from dataclasses import fields
+
+    from ..posterior.settings import SamplerSettings
+
+    if not args.posterior:
+        if args.posterior_option:
+            parser.error("--posterior-option needs --posterior")
+        return None
+    kw = _parse_pairs(args.posterior_option, parser, "--posterior-option")
+    own = {"nwalkers": int, "nsteps": int, "human": bool}
+    for name in set(kw) & set(own):
+        if type(kw[name]) is not own[name]:
+            parser.error(f"--posterior-option {name} must be {own[name].__name__}, got {kw[name]!r}")
+    settings = {k: v for k, v in kw.items() if k not in own}
+    bad = set(settings) - {f.name for f in fields(SamplerSettings)}
+    if bad:
+        parser.error(f"--posterior-option: unknown {sorted(bad)}; settings: nwalkers, nsteps, human, "
+                     + ", ".join(f.name for f in fields(SamplerSettings)))
+    try:
+        SamplerSettings().with_overrides(**settings)
+    except ValueError as exc:
+        parser.error(f"--posterior-option: {exc}")
+    return kw
 
 
 def _cmd_batch(args, parser) -> int:
@@ -146,6 +182,7 @@ def _cmd_batch(args, parser) -> int:
         parser.error(f"--out {out} already holds results; add --resume to complete them, or choose another folder")
 
     options = _fit_options(args, parser)
+    posterior = _posterior_options(args, parser)
 
     def on_term(signum, frame):
         raise KeyboardInterrupt  # finished results are written, then the batch stops
@@ -154,7 +191,7 @@ def _cmd_batch(args, parser) -> int:
     summary = run_batch(args.dataset, out, split=args.split, variant=args.variant, workers=args.workers,
                         limit=args.limit, per_category=args.per_category, resume=args.resume, dask=args.dask,
                         glb=args.glb, overlays=args.overlays, category=args.category, progress=not args.quiet,
-                        options=options)
+                        options=options, posterior=posterior)
     print(summary)
     for sid, msg in summary.failures[:20]:
         print(f"  failed {sid}: {msg}", file=sys.stderr)
@@ -234,6 +271,7 @@ def _cmd_fit(args, parser) -> int:
     if args.human_mask is None and args.object_mask is None:
         parser.error("give --human-mask, --object-mask or both")
     options = _fit_options(args, parser)
+    posterior = _posterior_options(args, parser)
     image = read_image(args.image, "IMAGE")
     masks = {}
     if args.human_mask:
@@ -245,8 +283,14 @@ def _cmd_fit(args, parser) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(args.image).stem
+    if posterior is not None and res.success and res.object is not None:
+        from ..posterior import sample
+
+        post = sample(res, rng=0, **posterior)
+        cv2.imwrite(str(out / f"{stem}_modes.png"), post.draw()[:, :, ::-1])
+        log.info("posterior: %s", post)
     res.to_json(out / f"{stem}.json")
-    written = [out / f"{stem}.json"]
+    written = [out / f"{stem}.json"] + ([out / f"{stem}_modes.png"] if res.posterior is not None else [])
     if res.success:
         written.append(res.export(out / f"{stem}.glb"))
         cv2.imwrite(str(out / f"{stem}_overlay.png"), res.overlay()[:, :, ::-1])
@@ -340,6 +384,10 @@ def _add_fit_commands(sub):
                    help="the category of every photo of a photo folder (else its categories.csv)")
     b.add_argument("--option", action="append", metavar="NAME=VALUE",
                    help="a fit option or weight (docs/fitting.md), e.g. yaw_hypotheses=12; repeatable")
+    b.add_argument("--posterior", action="store_true",
+                   help="also sample the pose posterior (sqfit.sample): modes, flip probability, intervals")
+    b.add_argument("--posterior-option", action="append", metavar="NAME=VALUE",
+                   help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
     b.set_defaults(func=_cmd_batch, parser=b)
 
     e = sub.add_parser("eval", help="score batch results against the dataset's ground truth",
@@ -369,6 +417,10 @@ def _add_fit_commands(sub):
     f.add_argument("--out", required=True, metavar="DIR", help="output folder")
     f.add_argument("--option", action="append", metavar="NAME=VALUE",
                    help="a fit option or weight (docs/fitting.md), e.g. hoi=0.5; repeatable")
+    f.add_argument("--posterior", action="store_true",
+                   help="also sample the pose posterior (sqfit.sample): modes, flip probability, intervals")
+    f.add_argument("--posterior-option", action="append", metavar="NAME=VALUE",
+                   help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
     f.set_defaults(func=_cmd_fit, parser=f)
 
 

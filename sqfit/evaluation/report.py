@@ -60,10 +60,16 @@ CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's 
 
 
 def _score(task):
-    """Metrics of one result against its GT (a worker function)."""
+    """Metrics of one result against its GT (a worker function); a result
+    with a posterior also gets its calibration row (``posterior``)."""
+    from ..posterior import calibration
+
     result_path, gt_path, n_points = task
-    return metrics.evaluate_sample(json.loads(Path(result_path).read_text()),
-                                   json.loads(Path(gt_path).read_text()), n=n_points)
+    pred, gt = json.loads(Path(result_path).read_text()), json.loads(Path(gt_path).read_text())
+    row = metrics.evaluate_sample(pred, gt, n=n_points)
+    if pred.get("posterior"):
+        row["posterior"] = calibration.score(pred["posterior"], gt)
+    return row
 
 
 def _scores(tasks, workers, progress=False):
@@ -217,6 +223,7 @@ def format_report(rows_by_label, fmt="md") -> str:
             lines.append(f"| {label} | {m['n']} | {s['failed']} | " + " | ".join(_f(m.get(c)) for c in COMPARE)
                          + f" | {_f(s['median_seconds'])} |")
         lines.append("")
+    lines += _calibration_sections(rows_by_label)
     for label, s in summ.items():
         if s["categories"]:
             lines += [f"### {label}: per category (means)", "", metrics.format_table(s, "md", COMPARE)]
@@ -226,6 +233,25 @@ def format_report(rows_by_label, fmt="md") -> str:
             lines += [f"- {r['id']}: {r['message']}" for r in fails]
             lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def calibration_rows(rows):
+    """The posterior calibration rows of successful fits that have one."""
+    return [r["posterior"] for r in rows if r["success"] and r.get("posterior")]
+
+
+def _calibration_sections(rows_by_label):
+    from ..posterior import calibration
+
+    lines = []
+    for label, rows in rows_by_label.items():
+        cal = calibration_rows(rows)
+        if cal:
+            lines += [f"### {label}: posterior calibration ({len(cal)} sampled fits)", "",
+                      "How often the truth lies inside the posterior's central 50% and 90% intervals "
+                      "(every parameter of the group in every fit):", "",
+                      calibration.format_summary(calibration.summarise(cal))]
+    return lines
 
 
 # --------------------------------------------------------------------------
@@ -283,6 +309,9 @@ def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
     plt.close(fig)
     paths.append(p)
 
+    p = _reliability_plot(rows_by_label, out_dir, plt)
+    if p is not None:
+        paths.append(p)
     ds = Dataset(dataset, split)
     for label in labels:
         rows = sorted((r for r in rows_by_label[label] if r["success"] and r["object_chamfer_cm"] is not None),
@@ -295,6 +324,35 @@ def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
         _overlay_grid(best, worst, ds, p, plt, label)
         paths.append(p)
     return paths
+
+
+def _reliability_plot(rows_by_label, out_dir, plt):
+    """reliability.png: the flip probability's reliability diagram per
+    label with a sampled posterior (None when no label has one)."""
+    from ..posterior import calibration
+
+    cals = {k: calibration_rows(v) for k, v in rows_by_label.items()}
+    cals = {k: v for k, v in cals.items() if v}
+    if not cals:
+        return None
+    fig, ax = plt.subplots(figsize=(4.8, 4.5))
+    ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--", label="calibrated")
+    for label, cal in cals.items():
+        s = calibration.summarise(cal)["flip"]
+        b = np.array(s["reliability"])
+        ax.scatter(b[:, 0], b[:, 1], s=12 + 4 * b[:, 2], alpha=0.8, label=f"{label} (ECE {s['ece']:.2f})")
+        ax.plot(b[:, 0], b[:, 1], alpha=0.6)
+    ax.set_xlabel("flip probability (binned)")
+    ax.set_ylabel("fraction of fits flipped")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize="small")
+    ax.set_title("posterior flip probability: reliability")
+    fig.tight_layout()
+    p = out_dir / "reliability.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    return p
 
 
 def _safe(label):

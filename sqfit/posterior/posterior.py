@@ -85,13 +85,13 @@ class Posterior:
     mode_chains : list of ModeChain
         Empty for a posterior read from JSON.
     weights : (K,) array
-        Each mode's posterior mass (importance sampling,
+        Each mode's posterior mass (its evidence by bridge sampling,
         :func:`sqfit.posterior.weights.mode_weights`).
     reference : (ndim,) array
         The best fit's sampled vector: the flip and the yaw refer to it.
     info : dict
-        temperature, nwalkers, nsteps, discard, log_evidence,
-        importance_ess, seconds.
+        temperature, nwalkers, nsteps, discard, log_evidence, dropped_modes and dropped_mass (modes stopped after
+        the pilot, and their pilot weights), seconds.
     """
 
     def __init__(self, names, groups, mode_chains, weights, reference, info, scene=None, summary=None):
@@ -215,7 +215,7 @@ class Posterior:
         """A posterior read from its JSON form (no chain)."""
         return cls(d["parameters"], d["groups"], [], [m["weight"] for m in d["modes"]], d["reference"],
                    {k: d[k] for k in ("temperature", "nwalkers", "nsteps", "discard", "log_evidence",
-                                      "importance_ess", "seconds") if k in d}, summary=dict(d))
+                                      "dropped_modes", "dropped_mass", "seconds") if k in d}, summary=dict(d))
 
     def summary(self):
         """A table like ArviZ's: per parameter the weighted mean, standard

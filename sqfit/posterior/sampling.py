@@ -1,5 +1,5 @@
 """``sqfit.sample``: emcee's ensemble sampler over the pose posterior of a
-fit, one run per mode, the modes weighted by importance sampling."""
+fit, one run per mode, the modes weighted by their evidence (bridge sampling)."""
 
 from __future__ import annotations
 
@@ -13,27 +13,21 @@ from .modes import find_modes
 from .posterior import ModeChain, Posterior
 from .settings import SamplerSettings
 from .target import Target
-from .weights import StudentT, mode_weights
+from .weights import mode_weights
 
 log = logging.getLogger(__name__)
 
 
 def posterior_search(result):
     """The fit's object search rebuilt on its observations: the same view,
-    terms, weights and part labels (the IUV proxy's, segmented at the fitted
-    pose, where the fit used it)."""
+    terms and weights.  Part labels enter only from given part masks: the
+    IUV proxy's labels are segmented about the fit's own pose, so as
+    evidence they would make every other hypothesis look worse than it is."""
     from ..fit.object import make_search, search_view
-    from ..observe.maps import image_edges, iuv_proxy_labels
 
     obs = search_view(result.observations, result.options.search_max_px)
     ph = result.human.params if result.human is not None else None
-    search = make_search(result.object.template, obs, result.options, ph)
-    o = result.options
-    if search.part_labels is None and o.flags.iuv and o.proxy_rounds > 0 and result.object.template.leaves:
-        z = search.space.from_params(result.object.params)
-        search.part_labels = iuv_proxy_labels(image_edges(obs.image), obs.masks["object"], search.render(z),
-                                              erode_px=o.proxy_erode_px)
-    return search
+    return make_search(result.object.template, obs, result.options, ph)
 
 
 def check_result(result):
@@ -56,8 +50,8 @@ def sample(result, *, nwalkers=None, nsteps=None, rng=None, backend=None, human=
     with ``human=True``, the person's root rotation and translation) are
     sampled under the fit's own search loss (docs/posterior.md).  The
     walkers start at each distinct local optimum near the fit, the flipped
-    one among them; each mode is sampled on its own and weighted by
-    importance sampling.
+    one among them; each mode is sampled on its own and weighted by its
+    evidence (bridge sampling).
 
     Parameters
     ----------
@@ -115,21 +109,71 @@ def sample(result, *, nwalkers=None, nsteps=None, rng=None, backend=None, human=
     nwalkers, nsteps = _sizes(target, settings, nwalkers, nsteps)
     z_fit = search.space.from_params(result.object.params)
     modes = _modes(target, z_fit, settings, backend)
-    chains = [_run_mode(target, z, k, nwalkers, nsteps, rng, backend, settings, progress)
-              for k, (_, z) in enumerate(modes)]
-    comps = [StudentT.fit(c.flat, settings.proposal_dof, settings.proposal_inflation) for c in chains]
-    mass = mode_weights(target, comps, rng, settings.proposal_draws)
-    order = np.argsort(-mass.weights)
+    chains, mass, dropped = sample_modes(target, [z for _, z in modes], nwalkers, nsteps, rng, settings, backend,
+                                         progress)
+    weights = mass.weights
+    order = np.argsort(-weights)
     info = {"temperature": settings.temperature, "nwalkers": nwalkers, "nsteps": nsteps,
-            "discard": int(settings.discard_fraction * nsteps), "log_evidence": mass.log_evidence,
-            "importance_ess": mass.ess, "seconds": time.perf_counter() - t0}
+            "discard": int(settings.discard_fraction * nsteps), "log_evidence": mass.log_evidence, "dropped_modes": len(dropped), "dropped_mass": float(sum(dropped)),
+            "seconds": time.perf_counter() - t0}
     scene = {"space": search.space, "target": target, "template": result.object.template,
              "camera": result.camera, "image": result.image,
              "human": result.human.records() if result.human is not None else None}
-    post = Posterior(target.names, target.groups, [chains[k] for k in order], mass.weights[order],
+    post = Posterior(target.names, target.groups, [chains[k] for k in order], weights[order],
                      target.join(z_fit), info, scene=scene)
     result.posterior = post
     return post
+
+
+def sample_modes(target, starts, nwalkers, nsteps, rng, settings, backend=None, progress=False):
+    """Sample each mode on its own from its start, then weigh the modes.
+
+    Every mode first runs ``pilot_steps``; modes whose pilot weight is below
+    ``min_mode_weight`` stop there, the others run to ``nsteps``.
+    ``target`` has ``names``, ``groups``, ``ndim``, ``lo``, ``hi``,
+    ``join(start) -> x`` and ``target(x) -> log p``.  Returns ``(chains,
+    mass, dropped)``: a :class:`ModeChain` per kept mode, the
+    :class:`~sqfit.posterior.weights.ModeMass` of the kept modes, and the
+    pilot weights of the dropped ones.
+    """
+    runs = [_ModeRun(target, z, k, nwalkers, rng, backend, settings) for k, z in enumerate(starts)]
+    pilot = min(settings.pilot_steps, nsteps)
+    keep, dropped = list(range(len(runs))), []
+    if len(runs) > 1 and pilot < nsteps:
+        for r in runs:
+            r.advance(pilot, progress)
+        w = _weigh([r.chain(pilot) for r in runs], target, rng, settings, settings.pilot_draws).weights
+        keep = [k for k in keep if w[k] >= settings.min_mode_weight]
+        dropped = [float(w[k]) for k in range(len(runs)) if k not in keep]
+    for k in keep:
+        runs[k].advance(nsteps, progress)
+    chains = [runs[k].chain(nsteps) for k in keep]
+    if hasattr(target, "same_mode"):
+        chains = merge_modes(chains, target.same_mode)
+    return chains, _weigh(chains, target, rng, settings, settings.proposal_draws), dropped
+
+
+def merge_modes(chains, same_mode):
+    """Chains whose means are one mode (``same_mode(x_a, x_b)``: started
+    apart, they met during burn-in) become one, their walkers side by side."""
+    merged = []
+    for c in chains:
+        mean = c.flat.mean(axis=0)
+        for j, m in enumerate(merged):
+            if same_mode(mean, m.flat.mean(axis=0)):
+                merged[j] = ModeChain(m.start, np.concatenate([m.chain, c.chain], axis=1),
+                                      np.concatenate([m.log_prob, c.log_prob], axis=1),
+                                      np.concatenate([m.acceptance, c.acceptance]),
+                                      np.maximum(m.autocorr, c.autocorr))
+                break
+        else:
+            merged.append(c)
+    return merged
+
+
+def _weigh(chains, target, rng, settings, draws):
+    modes = [(c.flat, c.log_prob.reshape(-1)) for c in chains]
+    return mode_weights(target, modes, rng, draws, settings.proposal_dof, settings.proposal_inflation)
 
 
 def _sizes(target, settings, nwalkers, nsteps):
@@ -183,28 +227,45 @@ def _start(target, z, nwalkers, rng, settings):
     raise ValueError("could not place the walkers: the mode has no finite log probability about it")
 
 
-def _run_mode(target, z, k, nwalkers, nsteps, rng, backend, settings, progress):
-    import emcee
+class _ModeRun:
+    """One mode's emcee sampler, advanced in steps (a pilot, then the rest),
+    continued from its backend when that holds steps already."""
 
-    be = _backend(backend, k, nwalkers, target.ndim)
-    moves = [(emcee.moves.DEMove(), settings.de_fraction), (emcee.moves.DESnookerMove(), 1 - settings.de_fraction)]
-    sampler = emcee.EnsembleSampler(nwalkers, target.ndim, target, moves=moves, backend=be,
-                                    parameter_names=target.names)
-    done = be.iteration if be is not None and be.initialized else 0
-    if done == 0:
-        sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
-        start = _start(target, z, nwalkers, rng, settings)
-    else:
-        start = sampler.get_last_sample()
-        rng.integers(2**31)  # the same draws as a fresh run, so the importance sampler's match
-        _start(target, z, nwalkers, rng, settings)
-    if nsteps > done:
-        sampler.run_mcmc(start, nsteps - done, progress=progress)
-    discard = int(settings.discard_fraction * nsteps)
-    chain = sampler.get_chain(discard=discard)[: nsteps - discard]
-    tau = emcee.autocorr.integrated_time(chain, tol=0, quiet=True)
-    return ModeChain(np.asarray(z, float), chain, sampler.get_log_prob(discard=discard)[: nsteps - discard],
-                     sampler.acceptance_fraction, np.asarray(tau, float))
+    def __init__(self, target, z, k, nwalkers, rng, backend, settings):
+        import emcee
+
+        self.z, self.settings = np.asarray(z, float), settings
+        be = _backend(backend, k, nwalkers, target.ndim)
+        moves = [(emcee.moves.DEMove(), settings.de_fraction),
+                 (emcee.moves.DESnookerMove(), 1 - settings.de_fraction)]
+        self.sampler = emcee.EnsembleSampler(nwalkers, target.ndim, target, moves=moves, backend=be,
+                                             parameter_names=target.names)
+        self.done = be.iteration if be is not None and be.initialized else 0
+        seed = int(rng.integers(2**31))
+        start = _start(target, z, nwalkers, rng, settings)  # drawn on resume too: the rng stays in step
+        if self.done == 0:
+            self.sampler.random_state = np.random.RandomState(seed).get_state()
+            self.state = start
+        else:
+            self.state = self.sampler.get_last_sample()
+
+    def advance(self, upto, progress=False):
+        """Run until the chain has ``upto`` steps."""
+        if upto > self.done:
+            self.state = self.sampler.run_mcmc(self.state, upto - self.done, progress=progress)
+            self.done = upto
+
+    def chain(self, n):
+        """The :class:`ModeChain` of the first ``n`` steps, burn-in dropped."""
+        import emcee
+
+        discard = int(self.settings.discard_fraction * n)
+        chain = self.sampler.get_chain()[discard:n]
+        with np.errstate(invalid="ignore", divide="ignore"):  # a walker that never moved has no autocorrelation
+            tau = emcee.autocorr.integrated_time(chain, tol=0, quiet=True)
+        tau = np.where(np.isfinite(tau), tau, len(chain))  # counted as one sample per walker
+        return ModeChain(self.z, chain, self.sampler.get_log_prob()[discard:n], self.sampler.acceptance_fraction,
+                         np.asarray(tau, float))
 
 
 def _backend(path, k, nwalkers, ndim):

@@ -27,13 +27,16 @@ class SamplerSettings:
     --------
     >>> s = SamplerSettings().with_overrides(nsteps=100)
     >>> s.nsteps, s.walkers_per_parameter
-    (100, 4)
+    (100, 3)
     """
 
     temperature: float = 0.01  # the loss's temperature (chosen on a training split)
     keypoint_noise_px: float = 8.0  # human=True: the keypoints' noise scale, pixels at 256 px
-    walkers_per_parameter: int = 4  # default nwalkers: this many per sampled parameter
-    nsteps: int = 500  # default steps per mode
+    walkers_per_parameter: int = 3  # default nwalkers: this many per sampled parameter
+    nsteps: int = 200  # default steps per mode
+    pilot_steps: int = 50  # every mode runs this far; then modes lighter than min_mode_weight stop
+    min_mode_weight: float = 0.01
+    pilot_draws: int = 400  # the pilot's Student-t draws per mode
     discard_fraction: float = 0.3  # the first steps dropped as burn-in
     # the walkers' initial spread about a mode, per parameter group
     start_spread: tuple = (("rotation", 0.03), ("translation", 0.01), ("depth", 0.03), ("log_scale", 0.02),
@@ -44,10 +47,10 @@ class SamplerSettings:
     mode_window: float = 25.0  # a candidate this far (log probability) below the best is dropped
     mode_distinct_deg: float = 30.0  # optima closer in rotation than this ...
     mode_distinct_depth: float = 0.1  # ... and in depth than this fraction are one mode
-    # mode weights: importance sampling from a Student-t mixture fitted to the modes' chains
-    proposal_draws: int = 3000  # draws of the importance sampler (all modes together)
+    # mode weights: each mode's evidence by bridge sampling against a Student-t fitted to its chain
+    proposal_draws: int = 1000  # the Student-t's draws per mode
     proposal_dof: float = 4.0  # the Student-t's degrees of freedom
-    proposal_inflation: float = 1.3  # its scale over each mode's sample covariance
+    proposal_inflation: float = 1.3  # its scale over the chain's sample covariance
     de_fraction: float = 0.8  # of emcee's moves, differential evolution; the rest DE snooker
 
     def with_overrides(self, **kw) -> "SamplerSettings":

@@ -89,6 +89,12 @@ class Target:
         loss = sum(s.weights[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
         return float(loss) + self._human.keypoint_energy(ctx.human) * self.settings.temperature
 
+    def same_mode(self, xa, xb) -> bool:
+        """True when two sampled vectors are one mode (:func:`sqfit.posterior.modes.same_mode`)."""
+        from .modes import same_mode
+
+        return same_mode(self.split(np.asarray(xa, float))[0], self.split(np.asarray(xb, float))[0], self.settings)
+
     def inside(self, x) -> bool:
         return bool(np.all(x >= self.lo) and np.all(x <= self.hi))
 

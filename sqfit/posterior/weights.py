@@ -1,14 +1,14 @@
-"""Mode weights by importance sampling.
+"""Mode weights from each mode's evidence, by bridge sampling.
 
 The fraction of walkers in a mode says nothing of its probability: each
 mode is sampled on its own, so the fraction is whatever the starts were.
-Instead each mode's chain is summarised by a multivariate Student-t
-(its mean, its covariance inflated), and the posterior's mass is estimated
-by importance sampling from the equal mixture of these Student-t's, with
-the deterministic-mixture estimator (an equal number of draws from each
-component, each weighted by ``p(x) / q(x)`` with ``q`` the whole mixture).
-A draw counts toward the mode whose component gives it the highest density,
-so the weights sum to one and a mode sampled twice is not counted twice.
+Instead each mode's evidence (the integral of the unnormalised posterior
+over the mode) is estimated by bridge sampling (Meng and Wong's optimal
+bridge, iterated): between the mode's own chain and draws from a Student-t
+fitted to the first half of that chain, the second half serving as the
+posterior's samples.  Unlike plain importance sampling from the Student-t,
+the bridge stays accurate when the Student-t fits the mode only roughly.
+A mode's weight is its evidence over the sum of all modes'.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class StudentT:
         x = np.asarray(samples, float)
         d = x.shape[1]
         C = np.atleast_2d(np.cov(x.T)) if len(x) > 1 else np.eye(d)
-        C = C + np.eye(d) * 1e-12 * max(np.trace(C) / d, 1e-12)
+        C = C + np.eye(d) * 1e-10 * max(np.trace(C) / d, 1e-12)
         scale = C * inflation**2 * (dof - 2.0) / dof
         return cls(x.mean(axis=0), np.linalg.cholesky(scale), float(dof))
 
@@ -56,18 +56,60 @@ class StudentT:
         return self.mean + (g @ self.chol.T) / np.sqrt(w)
 
 
+def bridge_log_evidence(l_post, l_prop, iterations=100, tol=1e-10) -> float:
+    """The optimal bridge sampling estimate of ``log Z``.
+
+    ``l_post`` are ``log p - log q`` at samples of the posterior, ``l_prop``
+    the same at draws from the proposal ``q`` (``-inf`` where ``p`` is 0).
+    """
+    l1, l2 = np.asarray(l_post, float), np.asarray(l_prop, float)
+    n1, n2 = len(l1), len(l2)
+    s1, s2 = n1 / (n1 + n2), n2 / (n1 + n2)
+    shift = float(np.median(l1))
+    e1, e2 = np.exp(l1 - shift), np.exp(np.where(np.isfinite(l2), l2 - shift, -np.inf))
+    r = 1.0
+    for _ in range(iterations):
+        num = np.mean(e2 / (s1 * e2 + s2 * r))
+        den = np.mean(1.0 / (s1 * e1 + s2 * r))
+        new = num / den
+        if abs(new - r) <= tol * r:
+            r = new
+            break
+        r = new
+    return float(np.log(r) + shift)
+
+
 @dataclass(frozen=True)
 class ModeMass:
     """What :func:`mode_weights` estimates: ``weights`` (K,) summing to one,
-    ``log_evidence`` (the log of the unnormalised posterior's integral) and
-    ``ess`` (Kish's effective number of the importance draws)."""
+    ``log_evidence`` per mode (K,) and their total."""
 
     weights: np.ndarray
-    log_evidence: float
-    ess: float
+    log_evidence_modes: np.ndarray
+
+    @property
+    def log_evidence(self) -> float:
+        return float(logsumexp(self.log_evidence_modes))
 
 
-def mode_weights(log_prob, components, rng, n_draws) -> ModeMass:
+def mode_evidence(log_prob, samples, sample_logp, rng, n_draws, dof=4.0, inflation=1.3, max_samples=4000) -> float:
+    """``log Z`` of one mode from its chain: ``samples`` (n, d) with their
+    ``sample_logp`` (n,), in chain order (the first half fits the
+    Student-t proposal, the second half, thinned to ``max_samples``, is the
+    bridge's posterior side)."""
+    x, lp = np.asarray(samples, float), np.asarray(sample_logp, float)
+    half = len(x) // 2
+    q = StudentT.fit(x[:half], dof, inflation)
+    step = max(1, (len(x) - half) // max_samples)
+    x2, lp2 = x[half::step], lp[half::step]
+    draws = q.draw(rng, int(n_draws))
+    lp_draws = np.array([log_prob(y) for y in draws])
+    l_post = lp2 - q.logpdf(x2)
+    l_prop = np.where(np.isfinite(lp_draws), lp_draws - q.logpdf(draws), -np.inf)
+    return bridge_log_evidence(l_post, l_prop)
+
+
+def mode_weights(log_prob, modes, rng, n_draws, dof=4.0, inflation=1.3) -> ModeMass:
     """Each mode's share of the posterior mass.
 
     Parameters
@@ -75,35 +117,23 @@ def mode_weights(log_prob, components, rng, n_draws) -> ModeMass:
     log_prob : callable
         ``log_prob(x) -> float``, the unnormalised log posterior (``-inf``
         outside its support).
-    components : list of StudentT
-        One per mode.
+    modes : list of (samples, sample_logp)
+        Each mode's chain, flattened in step order, and its log probabilities.
     rng : numpy.random.Generator
     n_draws : int
-        Draws in all (split equally between the components).
+        Proposal draws per mode.
 
     Examples
     --------
     Two Gaussians of mass 0.25 and 0.75:
 
     >>> from scipy.stats import norm
-    >>> lp = lambda x: np.log(0.25 * norm.pdf(x[0], -5) + 0.75 * norm.pdf(x[0], 5))
-    >>> comps = [StudentT(np.array([m]), np.eye(1), 4.0) for m in (-5.0, 5.0)]
-    >>> w = mode_weights(lp, comps, np.random.default_rng(0), 4000).weights
+    >>> lp = lambda x: float(np.log(0.25 * norm.pdf(x[0], -5) + 0.75 * norm.pdf(x[0], 5)))
+    >>> rng = np.random.default_rng(0)
+    >>> chains = [c + rng.standard_normal((4000, 1)) for c in (-5.0, 5.0)]
+    >>> w = mode_weights(lp, [(c, [lp(v) for v in c]) for c in chains], rng, 1000).weights
     >>> np.round(w, 2).tolist()
     [0.25, 0.75]
     """
-    K = len(components)
-    per = max(int(n_draws) // K, 1)
-    draws = np.vstack([c.draw(rng, per) for c in components])
-    logq_k = np.stack([c.logpdf(draws) for c in components])  # (K, n)
-    logq = logsumexp(logq_k, axis=0) - np.log(K)
-    logp = np.array([log_prob(x) for x in draws])
-    logw = np.where(np.isfinite(logp), logp - logq, -np.inf)
-    if not np.any(np.isfinite(logw)):
-        raise ValueError("no importance draw has a finite log probability; the modes' chains are degenerate")
-    owner = np.argmax(logq_k, axis=0)
-    total = logsumexp(logw)
-    weights = np.array([np.exp(logsumexp(logw[owner == k]) - total) if np.any(owner == k) else 0.0
-                        for k in range(K)])
-    w = np.exp(logw - logw.max())
-    return ModeMass(weights / weights.sum(), float(total - np.log(len(draws))), float(w.sum() ** 2 / np.sum(w * w)))
+    logz = np.array([mode_evidence(log_prob, x, lp, rng, n_draws, dof, inflation) for x, lp in modes])
+    return ModeMass(np.exp(logz - logsumexp(logz)), logz)

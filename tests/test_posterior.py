@@ -1,0 +1,166 @@
+"""The posterior: mode weights on a toy, flips of symmetric and asymmetric
+scenes, reproducibility, the HDF backend, the JSON form and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+import sqfit
+from sqfit.fit.result import FitResult
+from sqfit.geometry.camera import Camera, look_at
+from sqfit.posterior.sampling import sample_modes
+from sqfit.posterior.settings import SamplerSettings
+from sqfit.posterior.weights import mode_evidence
+
+
+class Toy:
+    """Two separated Gaussian modes in 3-D of masses 0.25 and 0.75 (the
+    second twice as wide)."""
+
+    names, groups = ["a", "b", "c"], ["translation"] * 3
+    ndim = 3
+    lo, hi = np.full(3, -20.0), np.full(3, 20.0)
+    centres = (np.array([-6.0, 0.0, 1.0]), np.array([6.0, 2.0, -1.0]))
+    sds = (0.5, 1.0)
+    masses = (0.25, 0.75)
+
+    def join(self, z):
+        return np.asarray(z, float)
+
+    def __call__(self, x):
+        x = np.array([x[n] for n in self.names]) if isinstance(x, dict) else np.asarray(x, float)
+        if np.any(x < self.lo) or np.any(x > self.hi):
+            return -np.inf
+        terms = [math.log(m) - 3 * math.log(s) - 0.5 * np.sum((x - c) ** 2) / s**2
+                 for c, s, m in zip(self.centres, self.sds, self.masses)]
+        return float(np.logaddexp(*terms))
+
+
+def test_toy_two_modes_weights_recovered():
+    toy = Toy()
+    settings = SamplerSettings().with_overrides(start_spread=(("translation", 0.1),))
+    chains, mass, dropped = sample_modes(toy, list(toy.centres), 16, 400, np.random.default_rng(1), settings)
+    assert mass.weights == pytest.approx([0.25, 0.75], abs=0.05) and not dropped
+    # the chains stay in their own modes, and the walker fractions (1/2 each) are not the answer
+    assert np.abs(chains[0].flat.mean(axis=0) - toy.centres[0]).max() < 0.3
+    assert np.abs(chains[1].flat.std(axis=0) - 1.0).max() < 0.25
+
+
+def test_bridge_evidence_of_a_gaussian_is_its_integral():
+    lp = lambda x: -0.5 * float(np.sum(np.asarray(x) ** 2))  # noqa: E731
+    rng = np.random.default_rng(0)
+    chain = rng.standard_normal((3000, 2)) * [1.0, 1.0]
+    logz = mode_evidence(lp, chain, [lp(x) for x in chain], rng, 1000)
+    assert logz == pytest.approx(math.log(2 * math.pi), abs=0.05)
+    # a proposal that fits badly (half the posterior's width) still bridges to the right value
+    logz = mode_evidence(lp, chain, [lp(x) for x in chain], rng, 1000, inflation=0.5)
+    assert logz == pytest.approx(math.log(2 * math.pi), abs=0.1)
+
+
+def _scene(category, states):
+    """An object alone before a plain wall, its leaves at ``states``
+    (radians), seen from the front, 12 degrees above (its mask rendered by
+    sqfit's fast renderer)."""
+    from sqfit.geometry.placement import yaw
+    from sqfit.geometry.rotations import axis_angle_from_matrix
+    from sqfit.render.fast import render_masks
+
+    cam = Camera.default(128, 128)
+    t = sqfit.load_template(category)
+    e = math.radians(12)
+    R, _ = look_at(np.array([0.0, math.sin(e), math.cos(e)]), np.zeros(3))
+    P = t.parameters()
+    for a, v in zip("xyz", axis_angle_from_matrix(R @ yaw(0.35))):
+        P.set(f"rot_{a}", v)
+    for a, v in zip("xyz", (0.1, 0.1, 3.2)):
+        P.set(f"t{a}", v)
+    for leaf, q in zip(t.leaves, states):
+        P.set(f"{leaf.name}.q", q)
+    mask = render_masks({"object": t.pose(P)}, cam)["object"]
+    image = np.full((128, 128, 3), 180, np.uint8)
+    image[mask] = (90, 110, 160)
+    return image, mask, cam
+
+
+@pytest.fixture(scope="module")
+def symmetric():
+    image, mask, cam = _scene("washing_machine", [0.0])
+    r = sqfit.fit(image, {"object": mask}, "washing_machine", camera=cam)
+    return r, sqfit.sample(r, nsteps=120, rng=4)
+
+
+def test_symmetric_scene_is_a_coin_flip(symmetric):
+    r, post = symmetric
+    assert len(post.weights) >= 2
+    assert post.flip_probability == pytest.approx(0.5, abs=0.15)
+
+
+def test_asymmetric_scene_is_not_flipped():
+    image, mask, cam = _scene("refrigerator", [0.0, 1.2])
+    r = sqfit.fit(image, {"object": mask}, "refrigerator", camera=cam)
+    post = sqfit.sample(r, nsteps=120, rng=4)
+    assert post.flip_probability < 0.1
+
+
+def test_seeded_runs_are_reproducible(symmetric):
+    r, _ = symmetric
+    a = sqfit.sample(r, nsteps=20, rng=11)
+    b = sqfit.sample(r, nsteps=20, rng=11)
+    c = sqfit.sample(r, nsteps=20, rng=12)
+    assert np.array_equal(a.chain, b.chain) and np.array_equal(a.weights, b.weights)
+    assert not np.array_equal(a.chain, c.chain)
+
+
+def test_backend_resumes_to_the_same_chain(symmetric, tmp_path):
+    r, _ = symmetric
+    path = tmp_path / "run.h5"
+    # past the pilot (50 steps), so the light modes stop and the others go on
+    short = sqfit.sample(r, nsteps=60, rng=5, backend=path)
+    resumed = sqfit.sample(r, nsteps=90, rng=5, backend=path)
+    fresh = sqfit.sample(r, nsteps=90, rng=5)
+    assert short.chain.shape[0] < resumed.chain.shape[0]
+    assert np.array_equal(resumed.chain, fresh.chain)
+    with pytest.raises(ValueError, match="walkers"):
+        sqfit.sample(r, nsteps=90, rng=5, backend=path, nwalkers=2 * len(short.names) + 2)
+
+
+def test_json_round_trip_keeps_the_summary(symmetric):
+    import json
+
+    r, post = symmetric
+    r.posterior = post  # sample() attaches its posterior to the result; other tests sampled it again
+    back = FitResult.from_dict(json.loads(json.dumps(r.to_dict())))
+    assert back.posterior.flip_probability == pytest.approx(post.flip_probability)
+    assert back.posterior.modes == json.loads(json.dumps(post.modes))
+    assert back.posterior.intervals()["tz"] == pytest.approx(post.intervals()["tz"])
+    assert set(back.posterior.ess) == set(post.names)
+    assert "chain" not in json.dumps(r.to_dict()["posterior"])
+    with pytest.raises(ValueError, match="no chain"):
+        back.posterior.chain
+
+
+def test_summary_and_pictures(symmetric):
+    r, post = symmetric
+    text = str(post.summary())
+    assert "tz" in text and "flip probability" in text
+    pic = post.draw()
+    assert pic.dtype == np.uint8 and pic.shape[0] > 2 * 128  # a row per mode
+    ivs = post.intervals()
+    assert all(v["5%"] <= v["50%"] <= v["95%"] for v in ivs.values())
+
+
+def test_bad_input_is_refused(symmetric):
+    r, post = symmetric
+    failed = FitResult(category="washing_machine", variant="full", success=False, message="Diverged: far")
+    with pytest.raises(ValueError, match="failed fit"):
+        sqfit.sample(failed)
+    no_object = FitResult(category="washing_machine", variant="full", observations=r.observations, options=r.options)
+    with pytest.raises(ValueError, match="no object"):
+        sqfit.sample(no_object)
+    with pytest.raises(ValueError, match=f"at least {2 * len(post.names)}"):
+        sqfit.sample(r, nwalkers=2 * len(post.names) - 1)
+    with pytest.raises(ValueError, match="no observations"):
+        sqfit.sample(FitResult.from_dict(r.to_dict()))
+    with pytest.raises(ValueError, match="unknown sampler settings"):
+        sqfit.sample(r, temprature=0.1)
