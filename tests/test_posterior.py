@@ -164,3 +164,17 @@ def test_bad_input_is_refused(symmetric):
         sqfit.sample(FitResult.from_dict(r.to_dict()))
     with pytest.raises(ValueError, match="unknown sampler settings"):
         sqfit.sample(r, temprature=0.1)
+
+
+def test_human_root_sampled_with_its_keypoints():
+    from sqfit.datasets.sample import sample_path
+
+    test = sqfit.datasets.load(sample_path(), "test")
+    s = test[test.ids.index("trashcan_0000")]
+    r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
+    post = sqfit.sample(r, nsteps=30, rng=0, human=True)
+    assert post.names[-6:] == ["human.rot_x", "human.rot_y", "human.rot_z", "human.tx", "human.ty", "human.tz"]
+    # the keypoints hold the person: its depth moves less than a tenth of itself
+    q = post.intervals()["human.tz"]
+    tz = r.human.params["tz"].value
+    assert q["5%"] < tz < q["95%"] and q["95%"] - q["5%"] < 0.1 * tz

@@ -56,7 +56,8 @@ def read_results(folder) -> list:
     return list(recs.values())
 
 
-CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes
+CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes and SCORES
+SCORES = "2"  # the version of what a row holds: change it when the scoring changes
 
 
 def _score(task):
@@ -82,7 +83,7 @@ def _scores(tasks, workers, progress=False):
 
     keys, rows, todo = [], [None] * len(tasks), []
     for k, (rp, gp, n) in enumerate(tasks):
-        key = hashlib.sha1(Path(rp).read_bytes() + Path(gp).read_bytes() + str(n).encode()).hexdigest()
+        key = hashlib.sha1(Path(rp).read_bytes() + Path(gp).read_bytes() + f"{n}/{SCORES}".encode()).hexdigest()
         cache = Path(rp).parent / CACHE / (Path(rp).stem + ".json")
         keys.append((key, cache))
         try:

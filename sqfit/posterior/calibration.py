@@ -46,12 +46,34 @@ def truth(gt_object, names, root) -> dict:
     return out
 
 
+def mode_records(mean, category) -> list:
+    """The primitive records of a mode's mean pose (``mean``: its named
+    values, as in :attr:`Posterior.modes`)."""
+    from ..templates.template import load_template
+
+    t = load_template(category)
+    P = t.parameters()
+    for a in "xyz":
+        P.set(f"rot_{a}", mean[f"rot_{a}"], clip=True)
+        P.set(f"t{a}", mean[f"t{a}"], clip=True)
+        for part in t.parts:
+            P.set(f"{part.name}.s{a}", math.exp(mean[f"log_s{a}"]), clip=True)
+    for leaf in t.leaves:
+        if f"{leaf.name}.q" in mean:
+            P.set(f"{leaf.name}.q", mean[f"{leaf.name}.q"], clip=True)
+    return t.pose(P).records()
+
+
 def score(post, gt) -> dict:
     """One result's calibration row from its ``posterior`` JSON and its
     gt.json: ``inside`` ``{parameter: (in the 50% interval, in the 90%
     interval)}``, ``flip_probability``, ``flipped`` (the best fit's front
     more than 90 degrees from the truth's), ``mass_on_truth`` (the weight
-    of the modes facing the truth's way), ``ess_min``."""
+    of the modes facing the truth's way), ``ess_min`` and
+    ``best_mode_object_chamfer_cm`` (the heaviest mode's mean pose against
+    the truth)."""
+    from ..evaluation import metrics
+
     from ..templates.template import load_template
 
     root = load_template(gt["category"]).root.name
@@ -69,7 +91,11 @@ def score(post, gt) -> dict:
 
     f_fit = matrix_from_axis_angle(post["reference"][:3])[:, 2]
     mass = sum(m["weight"] for m in post["modes"] if np.dot(m["front"], f_gt) > 0)
+    best = max(post["modes"], key=lambda m: m["weight"])
+    cd = metrics.chamfer_cm(mode_records(best["mean"], gt["category"]), gt["object"]["primitives"],
+                            metrics.height_scale(gt))
     return {"inside": inside, "flip_probability": float(post["flip_probability"]),
+            "best_mode_object_chamfer_cm": float(cd),
             "flipped": bool(f_fit @ f_gt < 0), "mass_on_truth": float(mass),
             "ess_min": float(min(post["ess"].values())) if post["ess"] else None}
 
@@ -112,6 +138,8 @@ def summarise(rows) -> dict:
                    if fl.any() else None}
     ess = [r["ess_min"] for r in rows if r["ess_min"] is not None]
     out["ess_min_median"] = float(np.median(ess)) if ess else None
+    cds = [r["best_mode_object_chamfer_cm"] for r in rows]
+    out["best_mode_object_chamfer_cm"] = {"mean": float(np.mean(cds)), "median": float(np.median(cds))} if cds else None
     return out
 
 
@@ -127,4 +155,8 @@ def format_summary(summary) -> str:
               f"ECE {cell(f['ece'])}; mean where the fit is flipped {cell(f['mean_p_where_flipped'])} "
               f"(mass on the truth's way {cell(f['mass_on_truth_where_flipped'])}), where it is not "
               f"{cell(f['mean_p_where_not'])}; median of the smallest ESS {cell(summary['ess_min_median'])}"]
+    cd = summary.get("best_mode_object_chamfer_cm")
+    if cd:
+        lines += ["", f"object Chamfer of the heaviest mode's mean pose: mean {cd['mean']:.2f} cm, "
+                      f"median {cd['median']:.2f} cm"]
     return "\n".join(lines) + "\n"

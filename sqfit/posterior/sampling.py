@@ -275,6 +275,10 @@ def _backend(path, k, nwalkers, ndim):
         return None
     import emcee
 
+    import importlib.util
+
+    if importlib.util.find_spec("h5py") is None:  # emcee's HDF backend needs it
+        raise ImportError("backend= needs h5py: pip install 'sqfit[posterior]'")
     be = emcee.backends.HDFBackend(str(path), name=f"mode{k}")
     if be.initialized and be.iteration > 0 and tuple(be.shape) != (nwalkers, ndim):
         raise ValueError(f"backend {path} holds chains of {be.shape[0]} walkers x {be.shape[1]} parameters; "

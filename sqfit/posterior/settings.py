@@ -14,12 +14,12 @@ class SamplerSettings:
     """Settings of the posterior sampler.
 
     The log-likelihood is the object search's own loss (the stage table's
-    ``object_search`` terms and weights) over ``temperature``:
-    ``log p = -loss / temperature``.  The loss is a weighted sum of area
-    fractions of the object mask and of priors, so it has no natural noise
-    scale; one temperature is chosen on a training split
-    (``sqfit calibrate-posterior``, docs/posterior.md) and never on a test
-    split.  With ``human=True`` the person's keypoints add
+    ``object_search`` terms and weights), each term over its temperature:
+    ``log p = -sum_k w_k E_k / T_k``, with ``T_k`` from
+    ``term_temperatures`` or else ``temperature``.  The loss is a weighted
+    sum of area fractions of the object mask and of priors, so it has no
+    natural noise scale; the temperatures are chosen on a training split
+    (docs/posterior.md) and never on a test split.  With ``human=True`` the person's keypoints add
     ``-0.5 * sum r^2 / keypoint_noise_px^2`` (``r`` the keypoint term's
     Geman-McClure residuals, pixels at 256 px).
 
@@ -30,7 +30,11 @@ class SamplerSettings:
     (100, 3)
     """
 
-    temperature: float = 0.01  # the loss's temperature (chosen on a training split)
+    temperature: float = 0.05  # the loss's temperature (chosen on a training split)
+    # the terms that tie the object to the fitted person and its size prior are
+    # softer: the person's own depth is uncertain (chosen on the same split)
+    term_temperatures: tuple = (("scale_prior", 1.0), ("floor", 1.0), ("contact", 1.0), ("reach", 1.0),
+                                ("near", 1.0))
     keypoint_noise_px: float = 8.0  # human=True: the keypoints' noise scale, pixels at 256 px
     walkers_per_parameter: int = 3  # default nwalkers: this many per sampled parameter
     nsteps: int = 200  # default steps per mode

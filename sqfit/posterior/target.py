@@ -1,8 +1,8 @@
 """The log posterior that :func:`sqfit.sample` draws from.
 
 Its log-likelihood is the object search's own loss (the terms and weights
-of stage ``object_search`` in :data:`sqfit.fit.recipes.STAGES`) over the
-temperature of :class:`~sqfit.posterior.settings.SamplerSettings`; its
+of stage ``object_search`` in :data:`sqfit.fit.recipes.STAGES`), each term
+over its temperature (:class:`~sqfit.posterior.settings.SamplerSettings`); its
 log-prior is flat inside the search's bounds and the template's joint
 limits and ``-inf`` outside, returned before anything is posed.  With the
 human's root sampled as well, the person's keypoints join the likelihood and
@@ -60,6 +60,9 @@ class Target:
         self.lo, self.hi = np.array(lo), np.array(hi)
         self.n_object = len(self.index)
         self.base = np.array([p.value for p in sp.params])
+        temps = dict(settings.term_temperatures)
+        #: each term's factor in ``-log p``: its weight over its temperature
+        self.scale = {u.term: search.weights[u.term] / temps.get(u.term, settings.temperature) for u in search.uses}
 
     @property
     def ndim(self) -> int:
@@ -80,14 +83,15 @@ class Target:
         return np.array(x)
 
     def energy(self, x) -> float:
-        """The weighted loss at ``x`` (no bounds check)."""
+        """``-log p(x)`` inside the bounds: each term's weighted value over
+        its temperature (no bounds check)."""
         z, h = self.split(np.asarray(x, float))
         s = self.search
-        if h is None:
-            return float(s.loss(z))
-        ctx = TermContext(s.ctx.options, s.t, s.ctx.stats, self._human.pose(h), s.pose(z))
-        loss = sum(s.weights[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
-        return float(loss) + self._human.keypoint_energy(ctx.human) * self.settings.temperature
+        human = s.ctx.human if h is None else self._human.pose(h)
+        ctx = TermContext(s.ctx.options, s.t, s.ctx.stats, human, s.pose(z))
+        s.evals += 1
+        out = sum(self.scale[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
+        return float(out) + (self._human.keypoint_energy(human) if h is not None else 0.0)
 
     def same_mode(self, xa, xb) -> bool:
         """True when two sampled vectors are one mode (:func:`sqfit.posterior.modes.same_mode`)."""
@@ -100,14 +104,13 @@ class Target:
 
     def __call__(self, x) -> float:
         """``log p(x)``: ``-inf`` outside the bounds (before posing), else
-        ``-energy / temperature``.  ``x`` is a vector or emcee's dict of
-        named values."""
+        ``-energy``.  ``x`` is a vector or emcee's dict of named values."""
         if isinstance(x, dict):
             x = np.array([x[n] for n in self.names], float)
         x = np.asarray(x, float)
         if not self.inside(x):
             return -np.inf
-        return -self.energy(x) / self.settings.temperature
+        return -self.energy(x)
 
 
 class _HumanRoot:
@@ -134,8 +137,7 @@ class _HumanRoot:
         return HumanPose(self.t, v, floor_point=floor)
 
     def keypoint_energy(self, pose):
-        """``0.5 * sum r^2 / noise^2`` of the keypoint term (in units of the
-        log-likelihood, so the caller does not temper it)."""
+        """``0.5 * sum r^2 / noise^2`` of the keypoint term."""
         ctx = TermContext(None, human=pose)
         r = TERMS["keypoints"](ctx, self.inputs)
         return 0.5 * sum_of_squares(r) / self.noise**2
