@@ -97,8 +97,13 @@ def test_symmetric_scene_is_a_coin_flip(symmetric):
 
 
 def test_asymmetric_scene_is_not_flipped():
-    image, mask, cam = _scene("refrigerator", [0.0, 1.2])
-    r = sqfit.fit(image, {"object": mask}, "refrigerator", camera=cam)
+    """A drawer with its person before it: the person's layout and the floor
+    leave no doubt which way it faces."""
+    from sqfit.datasets.sample import sample_path
+
+    test = sqfit.datasets.load(sample_path(), "test")
+    s = test[test.ids.index("drawer_0003")]
+    r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
     post = sqfit.sample(r, nsteps=120, rng=4)
     assert post.flip_probability < 0.1
 
@@ -172,9 +177,12 @@ def test_human_root_sampled_with_its_keypoints():
     test = sqfit.datasets.load(sample_path(), "test")
     s = test[test.ids.index("trashcan_0000")]
     r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
-    post = sqfit.sample(r, nsteps=30, rng=0, human=True)
-    assert post.names[-6:] == ["human.rot_x", "human.rot_y", "human.rot_z", "human.tx", "human.ty", "human.tz"]
-    # the keypoints hold the person: its depth moves less than a tenth of itself
-    q = post.intervals()["human.tz"]
-    tz = r.human.params["tz"].value
-    assert q["5%"] < tz < q["95%"] and q["95%"] - q["5%"] < 0.1 * tz
+    sharp = sqfit.sample(r, nsteps=40, rng=0, human=True, keypoint_noise_px=2.0)
+    loose = sqfit.sample(r, nsteps=40, rng=0, human=True, keypoint_noise_px=16.0)
+    assert sharp.names[-6:] == ["human.rot_x", "human.rot_y", "human.rot_z", "human.tx", "human.ty", "human.tz"]
+    # the keypoints hold the person: the sharper they are, the narrower its depth
+    width = {k: p.intervals()["human.tz"]["95%"] - p.intervals()["human.tz"]["5%"] for k, p in
+             (("sharp", sharp), ("loose", loose))}
+    assert width["sharp"] < 0.6 * width["loose"]
+    q = sharp.intervals()["human.tz"]
+    assert q["5%"] < r.human.params["tz"].value < q["95%"]

@@ -90,8 +90,19 @@ class Posterior:
     reference : (ndim,) array
         The best fit's sampled vector: the flip and the yaw refer to it.
     info : dict
-        temperature, nwalkers, nsteps, discard, log_evidence, dropped_modes and dropped_mass (modes stopped after
+        temperature, term_temperatures, nwalkers, nsteps, discard, log_evidence, dropped_modes and dropped_mass (modes stopped after
         the pilot, and their pilot weights), seconds.
+
+    Examples
+    --------
+    :func:`sqfit.sample` makes one; its JSON form reads back without the chain:
+
+    >>> d = {"parameters": ["tz"], "groups": ["depth"], "flip_probability": 0.25, "ess": {"tz": 410.0},
+    ...      "intervals": {"tz": {"5%": 2.0, "50%": 2.5, "95%": 3.1}}, "reference": [0, 0, 0, 0, 0, 2.5],
+    ...      "modes": [{"weight": 0.75}, {"weight": 0.25}]}
+    >>> p = Posterior.from_dict(d)
+    >>> p.flip_probability, p.weights.tolist(), p.intervals()["tz"]["95%"]
+    (0.25, [0.75, 0.25], 3.1)
     """
 
     def __init__(self, names, groups, mode_chains, weights, reference, info, scene=None, summary=None):
@@ -214,7 +225,7 @@ class Posterior:
     def from_dict(cls, d) -> "Posterior":
         """A posterior read from its JSON form (no chain)."""
         return cls(d["parameters"], d["groups"], [], [m["weight"] for m in d["modes"]], d["reference"],
-                   {k: d[k] for k in ("temperature", "nwalkers", "nsteps", "discard", "log_evidence",
+                   {k: d[k] for k in ("temperature", "term_temperatures", "nwalkers", "nsteps", "discard", "log_evidence",
                                       "dropped_modes", "dropped_mass", "seconds") if k in d}, summary=dict(d))
 
     def summary(self):

@@ -96,7 +96,7 @@ def sample(result, *, nwalkers=None, nsteps=None, rng=None, backend=None, human=
     >>> s = test[test.ids.index("trashcan_0000")]
     >>> r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
     >>> post = sqfit.sample(r, nsteps=60, rng=0)
-    >>> 0.0 <= post.flip_probability <= 1.0, abs(post.weights.sum() - 1.0) < 1e-9
+    >>> 0.0 <= post.flip_probability <= 1.0, bool(abs(post.weights.sum() - 1.0) < 1e-9)
     (True, True)
     """
     t0 = time.perf_counter()
@@ -111,18 +111,23 @@ def sample(result, *, nwalkers=None, nsteps=None, rng=None, backend=None, human=
     modes = _modes(target, z_fit, settings, backend)
     chains, mass, dropped = sample_modes(target, [z for _, z in modes], nwalkers, nsteps, rng, settings, backend,
                                          progress)
-    weights = mass.weights
-    order = np.argsort(-weights)
-    info = {"temperature": settings.temperature, "nwalkers": nwalkers, "nsteps": nsteps,
-            "discard": int(settings.discard_fraction * nsteps), "log_evidence": mass.log_evidence, "dropped_modes": len(dropped), "dropped_mass": float(sum(dropped)),
+    post = _posterior(result, search, target, settings, chains, mass, dropped, z_fit, nwalkers, nsteps, t0)
+    result.posterior = post
+    return post
+
+
+def _posterior(result, search, target, settings, chains, mass, dropped, z_fit, nwalkers, nsteps, t0):
+    """The :class:`Posterior` of the sampled modes, heaviest first."""
+    order = np.argsort(-mass.weights)
+    info = {"temperature": settings.temperature, "term_temperatures": [list(t) for t in settings.term_temperatures],
+            "nwalkers": nwalkers, "nsteps": nsteps, "discard": int(settings.discard_fraction * nsteps),
+            "log_evidence": mass.log_evidence, "dropped_modes": len(dropped), "dropped_mass": float(sum(dropped)),
             "seconds": time.perf_counter() - t0}
     scene = {"space": search.space, "target": target, "template": result.object.template,
              "camera": result.camera, "image": result.image,
              "human": result.human.records() if result.human is not None else None}
-    post = Posterior(target.names, target.groups, [chains[k] for k in order], weights[order],
+    return Posterior(target.names, target.groups, [chains[k] for k in order], mass.weights[order],
                      target.join(z_fit), info, scene=scene)
-    result.posterior = post
-    return post
 
 
 def sample_modes(target, starts, nwalkers, nsteps, rng, settings, backend=None, progress=False):
