@@ -11,10 +11,11 @@ _EXTRA = "pip install 'sqfit[posterior]'"
 
 
 class SummaryTable:
-    """Rows of a posterior's summary: parameter, mean, sd, 5%, 50%, 95%,
-    ess (summed over the modes), weighted over the modes."""
+    """Rows of a posterior's summary: parameter, mean, sd, 5%, 50%, 95%
+    (weighted over the modes), ess (summed over the modes) and r_hat (the
+    largest of the modes')."""
 
-    COLUMNS = ("parameter", "mean", "sd", "5%", "50%", "95%", "ess")
+    COLUMNS = ("parameter", "mean", "sd", "5%", "50%", "95%", "ess", "r_hat")
 
     def __init__(self, rows, flip_probability, weights):
         self.rows, self.flip_probability, self.weights = rows, flip_probability, weights
@@ -22,13 +23,13 @@ class SummaryTable:
     @classmethod
     def of(cls, post):
         x, w = post.samples()
-        ess = post.ess
+        ess, rhat = post.ess, post.rhat
         rows = []
         for k, name in enumerate([*post.names, YAW]):
             mean = float(np.sum(w * x[:, k]) / w.sum())
             sd = float(np.sqrt(np.sum(w * (x[:, k] - mean) ** 2) / w.sum()))
             q = weighted_quantiles(x[:, k], w, (5, 50, 95))
-            rows.append((name, mean, sd, *q.tolist(), ess.get(name, float("nan"))))
+            rows.append((name, mean, sd, *q.tolist(), ess.get(name, float("nan")), rhat.get(name, float("nan"))))
         return cls(rows, post.flip_probability, post.weights.tolist())
 
     def to_pandas(self):

@@ -39,6 +39,39 @@ def weighted_quantiles(values, weights, q_percent):
     return np.interp(np.asarray(q_percent) / 100.0, c, v)
 
 
+def chain_diagnostics(chain):
+    """Effective sample size and split-free R-hat per parameter of ``chain``
+    (steps, walkers, ndim), each walker taken as a chain.
+
+    The autocorrelation combines the walkers' own autocovariances with the
+    spread of their means (Vehtari et al. 2021, without rank normalisation),
+    summed by Geyer's initial monotone sequence: walkers that have not mixed
+    (their means apart) lower the ESS and raise R-hat, which an
+    autocorrelation of each walker about its own mean does not show.
+    Returns ``(ess (ndim,), rhat (ndim,))``.
+    """
+    x = np.asarray(chain, float)
+    n, m = x.shape[:2]
+    x = x - x.mean(axis=0, keepdims=True)
+    f = np.fft.rfft(x, n=2 * n, axis=0)
+    acov = np.fft.irfft(f * np.conj(f), axis=0)[:n] / n  # (n, walkers, ndim), each walker about its own mean
+    W = acov[0].mean(axis=0) * n / (n - 1)
+    B_over_n = np.var(np.asarray(chain, float).mean(axis=0), axis=0, ddof=1) if m > 1 else np.zeros(x.shape[2])
+    var_plus = W * (n - 1) / n + B_over_n
+    var_plus = np.where(var_plus > 0, var_plus, np.inf)
+    rho = 1.0 - (W - acov.mean(axis=1)) / var_plus  # (n, ndim)
+    ess = np.empty(x.shape[2])
+    for d in range(x.shape[2]):
+        pairs = rho[: 2 * (n // 2), d].reshape(-1, 2).sum(axis=1)
+        k = np.argmax(pairs < 0) if np.any(pairs < 0) else len(pairs)
+        P = np.minimum.accumulate(pairs[:k]) if k else np.zeros(1)
+        tau = max(-1.0 + 2.0 * P.sum(), 1.0 / np.log10(m * n + 10))
+        ess[d] = m * n / tau
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rhat = np.sqrt(var_plus / W)
+    return ess, np.where(np.isfinite(rhat), rhat, np.nan)
+
+
 @dataclass
 class ModeChain:
     """One mode's emcee run.
@@ -67,10 +100,13 @@ class ModeChain:
 
     @property
     def ess(self):
-        """Effective sample size per parameter: walkers times steps over the
-        autocorrelation time."""
-        n, w = self.chain.shape[:2]
-        return n * w / np.maximum(self.autocorr, 1.0)
+        """Effective sample size per parameter (:func:`chain_diagnostics`)."""
+        return chain_diagnostics(self.chain)[0]
+
+    @property
+    def rhat(self):
+        """R-hat per parameter across the walkers (:func:`chain_diagnostics`)."""
+        return chain_diagnostics(self.chain)[1]
 
 
 class Posterior:
@@ -136,6 +172,15 @@ class Posterior:
         return np.concatenate([m.acceptance for m in self.mode_chains])
 
     @property
+    def rhat(self) -> dict:
+        """The largest R-hat over the modes, per parameter (walkers as chains,
+        :func:`chain_diagnostics`): above about 1.1 the walkers have not
+        mixed."""
+        if self._summary is not None:
+            return {n: max(m["rhat"][n] for m in self._summary["modes"]) for n in self.names}
+        return dict(zip(self.names, np.max([m.rhat for m in self.mode_chains], axis=0).tolist()))
+
+    @property
     def autocorr_time(self):
         """Per mode (K, ndim)."""
         self._need_chains()
@@ -188,7 +233,7 @@ class Posterior:
     @property
     def modes(self) -> list:
         """Per mode: ``weight``, ``mean`` and ``intervals`` (5, 25, 50, 75 and
-        95% quantiles) per parameter and of the yaw, ``ess``, ``acceptance``,
+        95% quantiles) per parameter and of the yaw, ``ess``, ``rhat``, ``acceptance``,
         ``log_prob_max``, ``front`` (3,) and ``flipped`` (against the best fit)."""
         if self._summary is not None:
             return [dict(m) for m in self._summary["modes"]]
@@ -203,7 +248,8 @@ class Posterior:
             out.append({"weight": float(W), "mean": dict(zip([*self.names, YAW], mean.tolist())),
                         "intervals": {n: dict(zip((f"{p:g}%" for p in QUANTILES), q[:, k].tolist()))
                                       for k, n in enumerate([*self.names, YAW])},
-                        "ess": dict(zip(self.names, m.ess.tolist())), "acceptance": float(m.acceptance.mean()),
+                        "ess": dict(zip(self.names, m.ess.tolist())), "rhat": dict(zip(self.names, m.rhat.tolist())),
+                        "acceptance": float(m.acceptance.mean()),
                         "log_prob_max": float(m.log_prob.max()), "front": fr.tolist(), "flipped": bool(fr @ f0 < 0)})
         return out
 

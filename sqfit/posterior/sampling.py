@@ -241,16 +241,21 @@ class _ModeRun:
 
         self.z, self.settings = np.asarray(z, float), settings
         be = _backend(backend, k, nwalkers, target.ndim)
-        moves = [(emcee.moves.DEMove(), settings.de_fraction),
-                 (emcee.moves.DESnookerMove(), 1 - settings.de_fraction)]
-        self.sampler = emcee.EnsembleSampler(nwalkers, target.ndim, target, moves=moves, backend=be,
-                                             parameter_names=target.names)
+        kinds = {"de": emcee.moves.DEMove, "snooker": emcee.moves.DESnookerMove, "stretch": emcee.moves.StretchMove,
+                 "walk": emcee.moves.WalkMove}
+        moves = [(kinds[name](), share) for name, share in settings.moves]
+        # the target's own sampler coordinates when it has them (Target: along the camera ray)
+        self.coords = target if hasattr(target, "to_sampled") else None
+        fn = target.log_prob_sampled if self.coords else target
+        names = target.sampled_names if self.coords else target.names
+        self.sampler = emcee.EnsembleSampler(nwalkers, target.ndim, fn, moves=moves, backend=be,
+                                             parameter_names=names)
         self.done = be.iteration if be is not None and be.initialized else 0
         seed = int(rng.integers(2**31))
         start = _start(target, z, nwalkers, rng, settings)  # drawn on resume too: the rng stays in step
         if self.done == 0:
             self.sampler.random_state = np.random.RandomState(seed).get_state()
-            self.state = start
+            self.state = self.coords.to_sampled(start) if self.coords else start
         else:
             self.state = self.sampler.get_last_sample()
 
@@ -265,12 +270,14 @@ class _ModeRun:
         import emcee
 
         discard = int(self.settings.discard_fraction * n)
-        chain = self.sampler.get_chain()[discard:n]
+        chain, log_prob = self.sampler.get_chain()[discard:n], self.sampler.get_log_prob()[discard:n]
+        if self.coords:  # back to the target's parameters, and its density
+            log_prob = log_prob - 3.0 * chain[..., 5]
+            chain = self.coords.from_sampled(chain)
         with np.errstate(invalid="ignore", divide="ignore"):  # a walker that never moved has no autocorrelation
             tau = emcee.autocorr.integrated_time(chain, tol=0, quiet=True)
         tau = np.where(np.isfinite(tau), tau, len(chain))  # counted as one sample per walker
-        return ModeChain(self.z, chain, self.sampler.get_log_prob()[discard:n], self.sampler.acceptance_fraction,
-                         np.asarray(tau, float))
+        return ModeChain(self.z, chain, log_prob, self.sampler.acceptance_fraction, np.asarray(tau, float))
 
 
 def _backend(path, k, nwalkers, ndim):

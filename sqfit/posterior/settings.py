@@ -37,7 +37,7 @@ class SamplerSettings:
                                 ("near", 1.0))
     keypoint_noise_px: float = 8.0  # human=True: the keypoints' noise scale, pixels at 256 px
     walkers_per_parameter: int = 3  # default nwalkers: this many per sampled parameter
-    nsteps: int = 200  # default steps per mode
+    nsteps: int = 400  # default steps per mode
     pilot_steps: int = 50  # every mode runs this far; then modes lighter than min_mode_weight stop
     min_mode_weight: float = 0.01
     pilot_draws: int = 400  # the pilot's Student-t draws per mode
@@ -55,7 +55,9 @@ class SamplerSettings:
     proposal_draws: int = 1000  # the Student-t's draws per mode
     proposal_dof: float = 4.0  # the Student-t's degrees of freedom
     proposal_inflation: float = 1.3  # its scale over the chain's sample covariance
-    de_fraction: float = 0.8  # of emcee's moves, differential evolution; the rest DE snooker
+    # emcee's moves and their shares: "de" (differential evolution), "snooker"
+    # (DE snooker), "stretch" (the affine-invariant stretch), "walk" (the walk move)
+    moves: tuple = (("de", 0.8), ("snooker", 0.2))
 
     def with_overrides(self, **kw) -> "SamplerSettings":
         """A copy with settings replaced by name (each checked against its

@@ -93,6 +93,45 @@ class Target:
         out = sum(self.scale[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
         return float(out) + (self._human.keypoint_energy(human) if h is not None else 0.0)
 
+    # the sampler's coordinates ------------------------------------------------------
+    # emcee moves the walkers in tx/tz, ty/tz and log tz instead of tx, ty, tz:
+    # there the silhouette's slide along the camera ray (nearer and smaller,
+    # farther and larger) is a straight line, which an affine-invariant
+    # ensemble follows; in (tx, ty, tz) it is curved.
+    @property
+    def sampled_names(self):
+        """Names of the sampler's coordinates."""
+        ray = {"tx": "tx/tz", "ty": "ty/tz", "tz": "log_tz"}
+        return [ray.get(n, n) for n in self.names]
+
+    def to_sampled(self, x):
+        """The sampler's coordinates of ``x`` (..., ndim)."""
+        y = np.array(x, float)
+        tz = y[..., 5].copy()
+        y[..., 3] /= tz
+        y[..., 4] /= tz
+        y[..., 5] = np.log(tz)
+        return y
+
+    def from_sampled(self, y):
+        """``x`` (..., ndim) of the sampler's coordinates."""
+        x = np.array(y, float)
+        tz = np.exp(x[..., 5])
+        x[..., 3] *= tz
+        x[..., 4] *= tz
+        x[..., 5] = tz
+        return x
+
+    def log_prob_sampled(self, y) -> float:
+        """``log p`` in the sampler's coordinates: ``log p(x) + 3 log tz``
+        (the Jacobian of ``(tx, ty, tz)`` over ``(tx/tz, ty/tz, log tz)``), so
+        the samples mapped back are the posterior's."""
+        if isinstance(y, dict):
+            y = np.array([y[n] for n in self.sampled_names], float)
+        if not np.all(np.isfinite(y)) or abs(y[5]) > 50:
+            return -np.inf
+        return self(self.from_sampled(y)) + 3.0 * float(y[5])
+
     def same_mode(self, xa, xb) -> bool:
         """True when two sampled vectors are one mode (:func:`sqfit.posterior.modes.same_mode`)."""
         from .modes import same_mode
