@@ -186,3 +186,15 @@ def test_human_root_sampled_with_its_keypoints():
     assert width["sharp"] < 0.6 * width["loose"]
     q = sharp.intervals()["human.tz"]
     assert q["5%"] < r.human.params["tz"].value < q["95%"]
+
+
+def test_diagnostics_see_walkers_that_have_not_mixed():
+    from sqfit.posterior.posterior import chain_diagnostics
+
+    rng = np.random.default_rng(0)
+    iid = rng.standard_normal((300, 20, 2))
+    ess, rhat = chain_diagnostics(iid)
+    assert np.all(ess > 0.7 * 300 * 20) and np.all(np.abs(rhat - 1) < 0.02)
+    stuck = iid + np.linspace(-2, 2, 20)[None, :, None]  # each walker about its own mean
+    ess, rhat = chain_diagnostics(stuck)
+    assert np.all(ess < 0.05 * 300 * 20) and np.all(rhat > 1.5)
