@@ -264,3 +264,36 @@ def test_group_queue_keeps_a_worker_on_its_category():
     assert q.take("b", {"a"}) == ("c1", "c")  # b is done: a category nobody has
     assert q.take("c", {"a"}) == ("a3", "a")  # only a is left: share it
     assert not q
+
+
+def test_posterior_from_the_command_line(dataset, tmp_path):
+    quick = ["--posterior", "--posterior-option", "nsteps=20", "--posterior-option", "mode_evals=40",
+             "--posterior-option", "proposal_draws=200"]
+    out = tmp_path / "post"
+    r = _cli("batch", str(dataset), "--out", str(out), "--limit", "2", "--workers", "2", "-q", *FAST_ARGS, *quick)
+    assert r.returncode == 0, r.stderr
+    d = json.loads((out / "laptop_0000.json").read_text())
+    post = d["posterior"]
+    assert post["nsteps"] == 20 and 0.0 <= post["flip_probability"] <= 1.0 and "chain" not in post
+    assert json.loads((out / "batch.json").read_text())["posterior"]["nsteps"] == 20
+    # the sample's id seeds its sampler: refitted by a resumed batch, it has the same posterior
+    (out / "laptop_0000.json").unlink()
+    r = _cli("batch", str(dataset), "--out", str(out), "--limit", "2", "--workers", "2", "-q", "--resume",
+             *FAST_ARGS, *quick)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "laptop_0000.json").read_text())["posterior"]["modes"] == post["modes"]
+    r = _cli("eval", str(out), "--plots", str(tmp_path / "plots"), "-q")
+    assert r.returncode == 0, r.stderr
+    assert "posterior calibration (2 sampled fits)" in r.stdout and "in 90% interval" in r.stdout
+    assert (tmp_path / "plots" / "reliability.png").stat().st_size > 1000
+    s = dataset / "samples" / "door_0000"
+    r = _cli("fit", str(s / "image.png"), "--object-mask", str(s / "object_mask.png"), "--category", "door",
+             "--out", str(tmp_path / "one"), "-q", *FAST_ARGS, *quick)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "one" / "image.json").read_text())["posterior"]["modes"]
+    assert (tmp_path / "one" / "image_modes.png").stat().st_size > 1000
+    for bad, what in ((["--posterior-option", "nsteps=20"], "needs --posterior"),
+                      (["--posterior", "--posterior-option", "temprature=1"], "unknown"),
+                      (["--posterior", "--posterior-option", "nsteps=many"], "nsteps must be int")):
+        r = _cli("batch", str(dataset), "--out", str(tmp_path / "bad"), *bad)
+        assert r.returncode == 2 and what in r.stderr, r.stderr
