@@ -188,6 +188,11 @@ def test_eval_tables_and_plots(finished, tmp_path, capsys):
     assert main(["eval", str(out), "--format", "json"]) == 0
     js = json.loads(capsys.readouterr().out)
     assert js["summaries"]["full"]["failed"] == 1 and len(js["samples"]["full"]) == 6
+    # every fit's mask IoU against its own masks (these cheap fits cover about half of them; a wrong
+    # camera or frame would give about 0)
+    ious = [r["object_mask_iou"] for r in js["samples"]["full"] if r["success"]]
+    assert len(ious) == 5 and all(0.0 <= v <= 1.0 for v in ious) and np.median(ious) > 0.5
+    assert "object mask IoU" in md
 
 
 def test_fit_cli_writes_result_glb_and_overlay(dataset, tmp_path):

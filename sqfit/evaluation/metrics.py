@@ -202,7 +202,8 @@ def mask_iou(a, b):
 
 
 METRICS = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
-           "rotation_error_deg", "flip", "part_state_error", "translation_error_cm", "human_translation_error_cm")
+           "rotation_error_deg", "flip", "part_state_error", "translation_error_cm", "human_translation_error_cm",
+           "human_mask_iou", "object_mask_iou")
 
 
 def evaluate_sample(pred, gt, n=CHAMFER_POINTS, seed=0):
@@ -270,7 +271,8 @@ def summarise(rows):
 _HEAD = {"human_chamfer_cm": "human CD", "object_chamfer_cm": "object CD",
          "human_chamfer_aligned_cm": "human CD (aligned)", "object_chamfer_aligned_cm": "object CD (aligned)",
          "rotation_error_deg": "rot. err (deg)", "flip": "flip rate", "part_state_error": "part err",
-         "translation_error_cm": "obj. transl. (cm)", "human_translation_error_cm": "human transl. (cm)"}
+         "translation_error_cm": "obj. transl. (cm)", "human_translation_error_cm": "human transl. (cm)",
+         "human_mask_iou": "human mask IoU", "object_mask_iou": "object mask IoU"}
 
 
 def format_table(summary, fmt="md", metrics=METRICS):

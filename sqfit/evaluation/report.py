@@ -23,7 +23,8 @@ from ..datasets.format import BATCH_FILE, ERROR, RESULT, Dataset, read_json
 log = logging.getLogger(__name__)
 
 COMPARE = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
-           "rotation_error_deg", "flip", "part_state_error", "translation_error_cm")
+           "rotation_error_deg", "flip", "part_state_error", "translation_error_cm", "human_mask_iou",
+           "object_mask_iou")
 
 
 def read_results(folder) -> list:
@@ -57,17 +58,23 @@ def read_results(folder) -> list:
 
 
 CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes and SCORES
-SCORES = "2"  # the version of what a row holds: change it when the scoring changes
+SCORES = "3"  # the version of what a row holds: change it when the scoring changes
 
 
 def _score(task):
-    """Metrics of one result against its GT (a worker function); a result
+    """Metrics of one result against its GT (a worker function), with the
+    mask IoU of each fitted model against the sample's own masks; a result
     with a posterior also gets its calibration row (``posterior``)."""
+    from ..datasets.format import read_sample
+    from ..geometry.camera import Camera
     from ..posterior import calibration
 
     result_path, gt_path, n_points = task
     pred, gt = json.loads(Path(result_path).read_text()), json.loads(Path(gt_path).read_text())
     row = metrics.evaluate_sample(pred, gt, n=n_points)
+    smp = read_sample(Path(gt_path).parent, gt.get("id"))
+    camera = Camera.from_dict(pred["camera"]) if pred.get("camera") else smp.camera
+    row.update(metrics.fit_mask_iou(pred, smp.masks, camera))
     if pred.get("posterior"):
         row["posterior"] = calibration.score(pred["posterior"], gt)
     return row
