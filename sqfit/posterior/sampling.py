@@ -195,6 +195,10 @@ def _sizes(target, settings, nwalkers, nsteps):
 def _modes(target, z_fit, settings, backend):
     """The modes to sample: those of a backend that holds them (a resumed
     run samples the same modes), else :func:`find_modes`."""
+    import importlib.util
+
+    if backend is not None and importlib.util.find_spec("h5py") is None:  # emcee's HDF backend needs it too
+        raise ImportError("backend= needs h5py: pip install 'sqfit[posterior]'")
     if backend is not None and Path(backend).exists():
         import h5py
 
@@ -287,10 +291,6 @@ def _backend(path, k, nwalkers, ndim):
         return None
     import emcee
 
-    import importlib.util
-
-    if importlib.util.find_spec("h5py") is None:  # emcee's HDF backend needs it
-        raise ImportError("backend= needs h5py: pip install 'sqfit[posterior]'")
     be = emcee.backends.HDFBackend(str(path), name=f"mode{k}")
     if be.initialized and be.iteration > 0 and tuple(be.shape) != (nwalkers, ndim):
         raise ValueError(f"backend {path} holds chains of {be.shape[0]} walkers x {be.shape[1]} parameters; "
