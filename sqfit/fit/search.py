@@ -196,9 +196,10 @@ class ObjectSearch:
     def render(self, z):
         return self.pose(z).labels
 
-    def loss_terms(self, z):
-        """Unweighted value of each term at ``z`` (``sum r^2``)."""
-        ctx = TermContext(self.ctx.options, self.t, self.ctx.stats, self.ctx.human, self.pose(z))
+    def loss_terms(self, z, human=None):
+        """Unweighted value of each term at ``z`` (``sum r^2``), with the
+        fitted person or another pose of it (``human``, a HumanPose)."""
+        ctx = TermContext(self.ctx.options, self.t, self.ctx.stats, human or self.ctx.human, self.pose(z))
         return {u.term: sum_of_squares(TERMS[u.term](ctx, self.inputs)) for u in self.uses}
 
     def _weighted(self, values, names=None):

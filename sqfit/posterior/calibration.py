@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..geometry.rotations import matrix_from_quaternion
-from .posterior import YAW, unwrap
+from .posterior import YAW, fronts, unwrap
 
 #: The groups that calibration reports, and which parameters belong to them.
 GROUPS = ("depth", "yaw", "part_states", "scale")
@@ -87,9 +87,7 @@ def score(post, gt) -> dict:
             continue
         inside[n] = (bool(q["25%"] <= v <= q["75%"]), bool(q["5%"] <= v <= q["95%"]))
     f_gt = matrix_from_quaternion(gt["object"]["rotation"])[:, 2]
-    from ..geometry.rotations import matrix_from_axis_angle
-
-    f_fit = matrix_from_axis_angle(post["reference"][:3])[:, 2]
+    f_fit = fronts(post["reference"][:3])
     mass = sum(m["weight"] for m in post["modes"] if np.dot(m["front"], f_gt) > 0)
     best = max(post["modes"], key=lambda m: m["weight"])
     cd = metrics.chamfer_cm(mode_records(best["mean"], gt["category"]), gt["object"]["primitives"],

@@ -89,7 +89,7 @@ def corner_plot(post, **kwargs):
 def _ref_yaw(post):
     from .posterior import yaw_of
 
-    return yaw_of(post.reference[:3])
+    return float(yaw_of(post.reference[:3]))
 
 
 def draw_modes(post, image=None, size=192):

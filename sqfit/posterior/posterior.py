@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -18,14 +19,21 @@ QUANTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
 YAW = "yaw"
 
 
-def yaw_of(rotvec) -> float:
+def fronts(rotvecs):
+    """The object's front (template +z) in the camera frame of rotation
+    vectors (..., 3): (..., 3)."""
+    return matrix_from_axis_angle(np.asarray(rotvecs, float))[..., :, 2]
+
+
+def yaw_of(rotvec):
     """The object's yaw: the angle of its front (template +z) in the
-    camera's x-z plane, ``atan2(f_x, f_z)`` (radians)."""
-    f = matrix_from_axis_angle(np.asarray(rotvec, float)[:3])[:, 2]
-    return math.atan2(f[0], f[2])
+    camera's x-z plane, ``atan2(f_x, f_z)`` (radians); of one rotation
+    vector or of (..., 3)."""
+    f = fronts(rotvec)
+    return np.arctan2(f[..., 0], f[..., 2])
 
 
-def unwrap(angle, about) -> float:
+def unwrap(angle, about):
     """``angle`` moved by whole turns to within half a turn of ``about``."""
     return about + (angle - about + math.pi) % (2 * math.pi) - math.pi
 
@@ -98,15 +106,19 @@ class ModeChain:
     def flat(self):
         return self.chain.reshape(-1, self.chain.shape[-1])
 
+    @cached_property
+    def _diagnostics(self):
+        return chain_diagnostics(self.chain)
+
     @property
     def ess(self):
         """Effective sample size per parameter (:func:`chain_diagnostics`)."""
-        return chain_diagnostics(self.chain)[0]
+        return self._diagnostics[0]
 
     @property
     def rhat(self):
         """R-hat per parameter across the walkers (:func:`chain_diagnostics`)."""
-        return chain_diagnostics(self.chain)[1]
+        return self._diagnostics[1]
 
 
 class Posterior:
@@ -206,12 +218,10 @@ class Posterior:
         return np.vstack(xs), np.concatenate(ws)
 
     def _yaws(self, flat):
-        ref = yaw_of(self.reference[:3])
-        return np.array([unwrap(yaw_of(x[:3]), ref) for x in flat])
+        return unwrap(yaw_of(flat[:, :3]), float(yaw_of(self.reference[:3])))
 
     def _flipped(self, flat):
-        f0 = matrix_from_axis_angle(self.reference[:3])[:, 2]
-        return np.array([matrix_from_axis_angle(x[:3])[:, 2] @ f0 < 0 for x in flat])
+        return fronts(flat[:, :3]) @ fronts(self.reference[:3]) < 0
 
     @property
     def flip_probability(self) -> float:
@@ -265,7 +275,8 @@ class Posterior:
             return dict(self._summary)
         return {"parameters": self.names, "groups": self.groups, "flip_probability": self.flip_probability,
                 "intervals": self.intervals(), "ess": self.ess, "modes": self.modes,
-                "reference": self.reference.tolist(), "yaw_reference": yaw_of(self.reference[:3]), **self.info}
+                "reference": self.reference.tolist(), "yaw_reference": float(yaw_of(self.reference[:3])),
+                **self.info}
 
     @classmethod
     def from_dict(cls, d) -> "Posterior":

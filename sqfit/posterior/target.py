@@ -87,10 +87,9 @@ class Target:
         its temperature (no bounds check)."""
         z, h = self.split(np.asarray(x, float))
         s = self.search
-        human = s.ctx.human if h is None else self._human.pose(h)
-        ctx = TermContext(s.ctx.options, s.t, s.ctx.stats, human, s.pose(z))
+        human = None if h is None else self._human.pose(h)
         s.evals += 1
-        out = sum(self.scale[u.term] * sum_of_squares(TERMS[u.term](ctx, s.inputs)) for u in s.uses)
+        out = sum(self.scale[k] * v for k, v in s.loss_terms(z, human).items())
         return float(out) + (self._human.keypoint_energy(human) if h is not None else 0.0)
 
     # the sampler's coordinates ------------------------------------------------------
