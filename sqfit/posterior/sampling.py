@@ -249,7 +249,7 @@ class _ModeRun:
                  "walk": emcee.moves.WalkMove}
         moves = [(kinds[name](), share) for name, share in settings.moves]
         # the target's own sampler coordinates when it has them (Target: along the camera ray)
-        self.coords = target if hasattr(target, "to_sampled") else None
+        self.coords = target if settings.ray_coordinates and hasattr(target, "to_sampled") else None
         fn = target.log_prob_sampled if self.coords else target
         names = target.sampled_names if self.coords else target.names
         self.sampler = emcee.EnsembleSampler(nwalkers, target.ndim, fn, moves=moves, backend=be,

@@ -58,6 +58,7 @@ class SamplerSettings:
     # emcee's moves and their shares: "de" (differential evolution), "snooker"
     # (DE snooker), "stretch" (the affine-invariant stretch), "walk" (the walk move)
     moves: tuple = (("de", 0.8), ("snooker", 0.2))
+    ray_coordinates: bool = True  # walkers move in tx/tz, ty/tz, log tz (else in tx, ty, tz)
 
     def with_overrides(self, **kw) -> "SamplerSettings":
         """A copy with settings replaced by name (each checked against its
