@@ -11,7 +11,8 @@ from . import datasets
 from .evaluation import metrics
 from .fit import FitOptions, FitResult, fit
 from .posterior import Posterior, SamplerSettings, sample
+from .regressor import regress
 
 __all__ = ["Camera", "Superquadric", "Parameter", "Parameters", "Template", "categories",
            "load_template", "datasets", "metrics", "fit", "FitOptions", "FitResult", "sample", "Posterior",
-           "SamplerSettings", "__version__"]
+           "SamplerSettings", "regress", "__version__"]

@@ -304,6 +304,28 @@ def _cmd_fit(args, parser) -> int:
     return 0
 
 
+def _cmd_train_regressor(args, parser) -> int:
+    import shlex
+    import time
+
+    from ..datasets import load
+    from ..regressor.prediction import SHIPPED_MODEL
+    from ..regressor.training import train
+
+    if args.seed < 0:
+        parser.error("--seed must be >= 0")
+    out = Path(args.out) if args.out else SHIPPED_MODEL
+    dataset = load(args.dataset, args.split)
+    command = "sqfit " + " ".join(shlex.quote(a) for a in args.argv)
+    t0 = time.perf_counter()
+    model = train(dataset, seed=args.seed, command=command)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out)
+    print(f"{model.meta['samples']} samples in {time.perf_counter() - t0:.1f} s -> {out} "
+          f"({out.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
@@ -423,10 +445,21 @@ def _add_fit_commands(sub):
                    help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
     f.set_defaults(func=_cmd_fit, parser=f)
 
+    t = sub.add_parser("train-regressor", help="train the feature regressor on a dataset split",
+                       description="Train the regressor (docs/regressor.md) on every sample of a split with "
+                                   "ground truth; the model records this command.")
+    t.add_argument("dataset", metavar="DATASET", help="a sqfit dataset folder (sqfit synth)")
+    t.add_argument("--split", default="train", choices=("train", "test"), help="(default: %(default)s)")
+    t.add_argument("--out", default=None, metavar="MODEL",
+                   help="model file to write (default: the model shipped in the package)")
+    t.add_argument("--seed", type=int, default=0, help="seed of the held-out fifth that picks the penalties")
+    t.set_defaults(func=_cmd_train_regressor, parser=t)
+
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     level = logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     size = getattr(args, "size", None)

@@ -139,5 +139,6 @@ def conditions(obs, options, template, human_fitted, part_labels=None):
         "stands_on_floor": lambda: template is not None and stands_on_floor(template),
         "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
         "joint_stage": lambda: options.joint_stage,
+        "object_optimised": lambda: flags.optimise_object,
     }
     return lambda name: bool(tests[name]())

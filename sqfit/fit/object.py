@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..geometry.camera import Camera
+from ..geometry.view import view_rotation
 from . import recipes
 from .context import HumanPose
 from .evidence import conditions
@@ -58,10 +59,37 @@ def make_search(t, obs, options, ph):
                         hoi_statistics().get(t.name), labels)
 
 
-def search_starts(search, options):
-    """Rotation hypotheses, each at the depth where its silhouette's area
-    matches the mask's, and also at the depth of the keypoint (a watched
-    object) or wrist (a held one) nearest the mask; sorted by loss."""
+def hypotheses(search, options, regression=None):
+    """The rotation hypotheses and the vector each starts from (its
+    translation set later): the blind grid of yaws and elevations, or with a
+    :class:`~sqfit.regressor.Regression` its most probable yaws along the
+    mask's ray at its elevation and the grid's, with its size and part
+    states."""
+    sp = search.space
+    if regression is None:
+        return [(R, sp.start(R, np.zeros(3)))
+                for R in rotation_hypotheses(options.yaw_hypotheses, options.elevation_hypotheses)]
+    elevations = [regression.elevation, *np.radians(options.elevation_hypotheses)]
+    return [(R, regression_vector(sp, regression, R))
+            for theta in regression.hypothesis_yaws(options.regressor_mass, options.regressor_min_yaws)
+            for R in (view_rotation(theta, e, regression.ray) for e in elevations)]
+
+
+def regression_vector(space, regression, R):
+    """The search vector of rotation ``R`` with the regressor's size and
+    part states (translation zero)."""
+    z = space.start(R, np.zeros(3))
+    z[6:9] = np.clip(regression.log_scale, space.lo[6:9], space.hi[6:9])
+    if not space.rigid:
+        z[9:] = [regression.part_states[n] for n in space.leaves]
+    return z
+
+
+def search_starts(search, options, regression=None):
+    """Rotation hypotheses (:func:`hypotheses`), each at the depth where its
+    silhouette's area matches the mask's, and also at the depth of the
+    keypoint (a watched object) or wrist (a held one) nearest the mask;
+    sorted by loss."""
     near = []
     active = {u.term for u in search.uses}
     for term, points in (("near", "keypoints"), ("contact", "wrists")):
@@ -71,9 +99,10 @@ def search_starts(search, options):
             p = pts[np.argmin(np.linalg.norm(search.cam.project(pts) - c, axis=1))]
             near.append(ray * (p[2] / ray[2]))
     hyps = []
-    for R in rotation_hypotheses(options.yaw_hypotheses, options.elevation_hypotheses):
-        for start in [initial_translation(search, R), *near]:
-            z = search.space.start(R, start)
+    for R, z0 in hypotheses(search, options, regression):
+        for start in [initial_translation(search, R, z0), *near]:
+            z = z0.copy()
+            z[3:6] = start
             hyps.append((search.loss(z), z))
     hyps.sort(key=lambda a: a[0])
     return hyps
@@ -108,19 +137,48 @@ def proxy_rounds(search, refined, full, steps, obs, options):
     return refined
 
 
+def regression_of(t, obs, options):
+    """The regressor's estimate for stage object_search, or None when the
+    fit does not use it."""
+    if not (options.uses_regressor or not options.flags.optimise_object):
+        return None
+    from ..regressor import predict
+
+    return predict(obs, t.name, options.regressor_model or None)
+
+
+def placed(search, regression):
+    """Variant regressor_only: the regressor's estimate on the mask's ray at
+    the depth where its silhouette's area matches the mask's; ``(loss, z)``."""
+    R = regression.rotation
+    z = regression_vector(search.space, regression, R)
+    z[3:6] = initial_translation(search, R, z)
+    return search.loss(z), z
+
+
 def fit_object(t, obs, options, ph=None):
     """Stage object_search; returns ``(params, info, search)``."""
     t0 = time.perf_counter()
+    regression = regression_of(t, obs, options)
     obs = search_view(obs, options.search_max_px)
     search = make_search(t, obs, options, ph)
-    hyps = search_starts(search, options)
+    if not options.flags.optimise_object:
+        best_v, best_z = placed(search, regression)
+        return _finish(search, best_v, best_z, options, t0, 1, regression)
+    hyps = search_starts(search, options, regression if options.uses_regressor else None)
     refined, full, steps = refine(search, hyps, options)
     use_proxy = search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0 and t.leaves
     if use_proxy:
         refined = proxy_rounds(search, refined, full, steps, obs, options)
     best_v, best_z = refined[0]
-    P = search.space.to_params(best_z)
+    return _finish(search, best_v, best_z, options, t0, len(hyps), regression)
+
+
+def _finish(search, loss, z, options, t0, n_hypotheses, regression):
+    P = search.space.to_params(z)
     check_depth(P, "object", options)
     info = {"evaluations": search.evals, "seconds": time.perf_counter() - t0, "success": True,
-            "message": "", "hypotheses": len(hyps), "loss": float(best_v)}
+            "message": "", "hypotheses": n_hypotheses, "loss": float(loss)}
+    if regression is not None:
+        info["regression"] = regression.to_dict()
     return P, info, search

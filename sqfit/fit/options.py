@@ -68,7 +68,7 @@ class FitOptions:
     >>> FitOptions(variant="best")
     Traceback (most recent call last):
     ...
-    ValueError: variant must be one of full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, got 'best'
+    ValueError: variant must be one of full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, regressor_only, no_regressor, got 'best'
     """
 
     variant: str = "full"
@@ -83,6 +83,10 @@ class FitOptions:
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
     human_flip: bool = True  # try the 180-degree flipped body orientation too
+    regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
+    regressor_model: str = ""  # a model file of sqfit train-regressor ("" = the shipped model)
+    regressor_mass: float = 0.9  # the search tries the regressor's most probable yaws until they hold this mass ...
+    regressor_min_yaws: int = 4  # ... and at least this many
     joint_stage: bool = True  # refine human and object together after the object search
     # the search's initial steps per parameter group: rotation vector, image-plane
     # translation, depth (metres), log scale, joint values (radians or metres)
@@ -116,6 +120,11 @@ class FitOptions:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+
+    @property
+    def uses_regressor(self) -> bool:
+        """Whether the object search starts from the regressor."""
+        return self.regressor and self.flags.regressor
 
     @property
     def flags(self):

@@ -18,8 +18,11 @@ The stages run in the order of :data:`STAGES`
    orientations compete.
 3. ``human_mask``: with the human mask's silhouette and contour coverage.
 4. ``object_search``: NLopt on the fast renderer over rotation hypotheses
-   (the front/back flip among them), then the best few refined; the
-   learned-free IUV proxy re-segments the mask between rounds.
+   (the front/back flip among them; the feature regressor,
+   :mod:`sqfit.regressor`, says which yaws to try and the size and part
+   states to start from), then the best few refined; the learned-free IUV
+   proxy re-segments the mask between rounds.  Variant ``regressor_only``
+   places the regressor's estimate on the mask instead and stops there.
 5. ``joint``: the object with the person's root, kept only if it does not
    explain the image clearly worse than the search.
 """
@@ -108,6 +111,7 @@ CONDITIONS = {
     "object_keypoints": "variant obj_kp, with 2D object points given",
     "joint_stage": "FitOptions.joint_stage",
     "object_mask": "an object mask was given",
+    "object_optimised": "the variant optimises the object (all but regressor_only)",
 }
 
 #: What a stage starts from.
@@ -115,7 +119,9 @@ STARTS = {
     "body_yaws": "the torso's depth, four body yaws",
     "best_orientations": "the two best orientations",
     "previous": "the previous stage",
-    "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's or wrist's)",
+    "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's "
+                  "or wrist's); with the regressor, its most probable yaws at its elevation and the usual ones, "
+                  "with its size and part states",
 }
 
 _HUMAN_BODY = ("human.root", "human.joints")
@@ -162,7 +168,7 @@ STAGES = (
         Use("near", "reach", when=("human", "hoi", "watch_category")),
         Use("interpenetration", "interpenetration", when=("human",)),
         Use("object_keypoints", "object_keypoints", when=("object_keypoints",)),
-    ), accept="image_not_worse", when=("object_mask", "joint_stage")),
+    ), accept="image_not_worse", when=("object_mask", "joint_stage", "object_optimised")),
 )
 
 
@@ -170,13 +176,17 @@ STAGES = (
 class Variant:
     """Switches of a variant: part evidence (given part masks), the IUV
     proxy, the HOI family (front, contact, reach, near, hoi), rigid parts
-    held at their common state, and 2D object keypoints."""
+    held at their common state, 2D object keypoints, the regressor's
+    hypotheses, and whether the object is optimised at all (regressor_only:
+    the regressor's estimate, placed on the mask, is the answer)."""
 
     parts: bool = True
     iuv: bool = True
     hoi: bool = True
     rigid: bool = False
     object_keypoints: bool = False
+    regressor: bool = True
+    optimise_object: bool = True
 
 
 #: The paper's table and ablations.
@@ -188,6 +198,8 @@ VARIANTS = {
     "no_hoi": Variant(hoi=False),
     "obj_kp": Variant(object_keypoints=True),
     "oracle_parts": Variant(iuv=False),
+    "regressor_only": Variant(optimise_object=False),
+    "no_regressor": Variant(regressor=False),
 }
 
 

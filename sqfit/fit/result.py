@@ -97,6 +97,17 @@ class FitResult:
                      joint_types={p.name: p.joint.type for p in m.template.leaves})
         return d
 
+    @property
+    def regression(self):
+        """The feature regressor's estimate the object stage started from
+        (:class:`sqfit.regressor.Regression`), or None."""
+        d = self.stages.get("object", {}).get("regression")
+        if d is None:
+            return None
+        from ..regressor import Regression
+
+        return Regression.from_dict(d)
+
     def to_dict(self) -> dict:
         """The gt.json keys (category, human.primitives, object.primitives,
         object.part_states, object.rotation) plus id, variant, success,

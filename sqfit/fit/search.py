@@ -21,7 +21,7 @@ import math
 import nlopt
 import numpy as np
 
-from ..geometry.camera import look_at
+from ..geometry.view import elevation_view
 from ..geometry.placement import yaw as yaw_matrix
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..render.fast import render_labels
@@ -260,8 +260,7 @@ def rotation_hypotheses(n_yaw, elevations_deg, up_tilts_deg=(0.0,)):
     axis (so facing the camera and the front/back flip are both included)."""
     out = []
     for el in elevations_deg:
-        e = math.radians(el)
-        R_wc, _ = look_at(np.array([0.0, math.sin(e), math.cos(e)]), np.zeros(3))
+        R_wc = elevation_view(math.radians(el))
         for tilt in up_tilts_deg:
             Rt = matrix_from_axis_angle([math.radians(tilt), 0, 0])
             for k in range(n_yaw):
@@ -269,12 +268,16 @@ def rotation_hypotheses(n_yaw, elevations_deg, up_tilts_deg=(0.0,)):
     return out
 
 
-def initial_translation(search, R):
-    """Translation placing the hypothesis on the object mask's centroid ray at
-    the depth whose silhouette area matches the mask's (occluded pixels
-    counted at half weight)."""
+def initial_translation(search, R, z=None):
+    """Translation placing the hypothesis (rotation ``R``; size and joints
+    of the vector ``z``, the template's if None) on the object mask's
+    centroid ray at the depth whose silhouette area matches the mask's
+    (occluded pixels counted at half weight)."""
     _, ray, area = search.mask_geometry
     z_ref = 3.0
-    lab = search.render(search.space.start(R, ray * z_ref))
+    v = search.space.start(R, ray * z_ref)
+    if z is not None:
+        v[6:] = z[6:]
+    lab = search.render(v)
     a_ref = max(np.count_nonzero(lab), 1)
     return ray * (z_ref * math.sqrt(a_ref / max(area, 1)))

@@ -108,7 +108,7 @@ def sample(result, *, nwalkers=None, nsteps=None, rng=None, backend=None, human=
                     obs=result.observations)
     nwalkers, nsteps = _sizes(target, settings, nwalkers, nsteps)
     z_fit = search.space.from_params(result.object.params)
-    modes = _modes(target, z_fit, settings, backend)
+    modes = _modes(target, z_fit, settings, backend, regressor_starts(result, z_fit, settings))
     chains, mass, dropped = sample_modes(target, [z for _, z in modes], nwalkers, nsteps, rng, settings, backend,
                                          progress)
     post = _posterior(result, search, target, settings, chains, mass, dropped, z_fit, nwalkers, nsteps, t0)
@@ -192,9 +192,29 @@ def _sizes(target, settings, nwalkers, nsteps):
     return nwalkers, nsteps
 
 
-def _modes(target, z_fit, settings, backend):
+def regressor_starts(result, z_fit, settings):
+    """Extra mode starts from the regressor the fit started from: the fit's
+    vector turned to each yaw mode of the regressor's distribution that holds
+    at least ``min_mode_weight`` (its elevation, along the mask's ray)."""
+    from ..geometry.rotations import axis_angle_from_matrix
+    from ..geometry.view import view_rotation
+
+    regression = result.regression
+    if regression is None:
+        return []
+    out = []
+    for theta, mass in regression.yaw_modes(2):
+        if mass >= settings.min_mode_weight:
+            z = np.array(z_fit, float)
+            z[:3] = axis_angle_from_matrix(view_rotation(theta, regression.elevation, regression.ray))
+            out.append(z)
+    return out
+
+
+def _modes(target, z_fit, settings, backend, extra=()):
     """The modes to sample: those of a backend that holds them (a resumed
-    run samples the same modes), else :func:`find_modes`."""
+    run samples the same modes), else :func:`find_modes` from the fit and
+    the ``extra`` starts."""
     import importlib.util
 
     if backend is not None and importlib.util.find_spec("h5py") is None:  # emcee's HDF backend needs it too
@@ -209,7 +229,7 @@ def _modes(target, z_fit, settings, backend):
                     raise ValueError(f"backend {backend} holds modes of {zs.shape[1]} search parameters, this "
                                      f"fit has {len(target.search.space.names)}: choose another file")
                 return [(None, z) for z in zs]
-    modes = find_modes(target, z_fit, settings)
+    modes = find_modes(target, z_fit, settings, extra)
     if backend is not None:
         import h5py
 
