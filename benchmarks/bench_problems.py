@@ -4,7 +4,8 @@
 
 Fits one scene of ``--category`` (which builds the human stages and that
 category's joint stage), then for each built problem prints its residuals x
-variables, the SX instructions of its Jacobian function, and the time of one
+variables, the seconds its build took (the symbolic terms, the Jacobian and
+the compiled functions), the SX instructions of its Jacobian function, and the time of one
 Jacobian evaluation written straight into numpy (``DenseEvaluator``, what a
 fit uses) and returned as a CasADi DM converted with ``np.asarray``.
 ``--option human_coverage=0`` (say) builds the problems without a term.
@@ -42,15 +43,16 @@ def main(argv=None):
     PROBLEMS.clear()
     sqfit.fit(s.image, masks, s.category, kp, s.camera, **extra, **kw)
     print(f"problems built for {s.id}" + (f" with {args.option}" if args.option else ""))
-    print("| problem | residuals x variables | Jacobian SX instructions | ms, into numpy | ms, DM + np.asarray |")
-    print("|---|---|---|---|---|")
+    print("| problem | residuals x variables | build (s) | Jacobian SX instructions | ms, into numpy "
+          "| ms, DM + np.asarray |")
+    print("|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)
     for key, prob in PROBLEMS.items():
         f = prob.fJ.f
         a = [0.1 * rng.random(f.size1_in(i)) for i in range(f.n_in())]
         name = key[0] if key[0].startswith("human") else f"{key[0]} ({s.category})"
         shape = prob.fJ.shapes[0]
-        print(f"| {name} | {shape[0]} x {shape[1]} | {f.n_instructions():,} | "
+        print(f"| {name} | {shape[0]} x {shape[1]} | {PROBLEMS.build_seconds[key]:.2f} | {f.n_instructions():,} | "
               f"{_ms(lambda: prob.fJ(*a)):.2f} | {_ms(lambda: np.asarray(f(*a))):.2f} |")
 
 

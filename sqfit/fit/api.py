@@ -174,7 +174,8 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     camera : Camera, dict or path, optional
         Intrinsics; the documented default camera if None.
     variant : str
-        full, mask_only, rigid, no_iuv, no_hoi, obj_kp or oracle_parts.
+        full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, regressor_only
+        or no_regressor (:data:`sqfit.fit.recipes.VARIANTS`).
     options : FitOptions, optional
         Settings and weights; ``**overrides`` replace single fields
         (``hoi=0.5``, ``max_nfev=20``, ...).
@@ -193,7 +194,9 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     Raises
     ------
     ValueError, FileNotFoundError
-        For invalid input, naming the argument, before any optimisation.
+        For invalid input, naming the argument, before any optimisation;
+        :class:`sqfit.regressor.ModelError` (a ValueError) for a regressor
+        model that is missing, unreadable or of another feature version.
 
     See Also
     --------
@@ -215,6 +218,10 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     """
     opts = (options or FitOptions()).with_overrides(variant=variant, **overrides)
     obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints, mask_labels)
+    if opts.uses_regressor or not opts.flags.optimise_object:
+        from ..regressor import load_model
+
+        load_model(opts.regressor_model or None)  # a missing or stale model fails here, before any work
     from . import pipeline
 
     return pipeline.run(obs, opts, category, id=id)

@@ -208,7 +208,12 @@ class LeastSquares:
             self._groups.append((name, slice(s0, s0 + U.numel())))
             s0 += U.numel()
         self.fr = DenseEvaluator(ca.Function("r", [x, p, lin], [ca.densify(r)]))
-        self.fJ = DenseEvaluator(ca.Function("J", [x, p, lin], [ca.densify(ca.jacobian(r, x))]))
+        # one Jacobian per term: CasADi picks forward or reverse mode for each
+        # block's own shape (a few coverage residuals that depend on every
+        # sample differentiate faster in reverse), about twice as fast to build
+        # as the Jacobian of the stacked residuals (benchmarks/bench_problems.py)
+        J = ca.vertcat(*[ca.jacobian(b, x) for b in parts])
+        self.fJ = DenseEvaluator(ca.Function("J", [x, p, lin], [ca.densify(J)]))
         if lk:
             self.fuv = DenseEvaluator(ca.Function("uv", [x, p], [ca.densify(ca.vertcat(*[U for _, U, _, _ in lk])),
                                                                 ca.densify(ca.vertcat(*[V for _, _, V, _ in lk]))]))
@@ -282,6 +287,7 @@ class ProblemCache:
         self.maxsize = maxsize
         self._d = OrderedDict()
         self.hits = self.misses = 0
+        self.build_seconds = {}  # key -> seconds its build took
 
     def get(self, key, build):
         """The problem of ``key``, from ``build()`` the first time."""
@@ -290,7 +296,9 @@ class ProblemCache:
             self.hits += 1
             return self._d[key]
         self.misses += 1
+        t = time.perf_counter()
         value = build()
+        self.build_seconds[key] = time.perf_counter() - t
         self._d[key] = value
         while len(self._d) > self.maxsize:
             self._d.popitem(last=False)
@@ -302,6 +310,7 @@ class ProblemCache:
 
     def clear(self):
         self._d.clear()
+        self.build_seconds.clear()
         self.hits = self.misses = 0
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -189,7 +190,7 @@ class Regressor:
                 meta = json.loads(str(d["meta"]))
                 arrays = {k: d[k].astype(float) for k in ("mean", "std", "yaw_shared", "yaw_category", "continuous",
                                                           "continuous_spread", "parts")}
-        except (OSError, ValueError, KeyError, EOFError) as exc:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
             raise ModelError(f"regressor model {path} is unreadable ({type(exc).__name__}: {exc}); {retrain}") from None
         if meta.get("format") != MODEL_FORMAT or meta.get("feature_version") != FEATURE_VERSION:
             raise ModelError(f"regressor model {path} has feature version {meta.get('feature_version')!r}, "

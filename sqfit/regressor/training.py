@@ -100,7 +100,9 @@ def train(dataset, seed=0, command=""):
     W0, Wc = fit_softmax(Z, cats, soft_labels(theta), pen, len(CATEGORIES))
     Wcont, spread = _continuous_heads(Z, cats, cont)
     heads, pspread = _part_heads(Z, cats, parts)
+    generator = getattr(dataset, "meta", {}).get("generator", {})
     meta = {"command": command, "seed": int(seed), "samples": int(len(X)), "yaw_bins": YAW_BINS,
+            "dataset": {k: generator.get(k) for k in ("name", "sqfit_version", "seed", "per_category", "size")},
             "softmax_penalties": list(pen), "held_out_cross_entropy": scores,
             "seconds": round(time.perf_counter() - t0, 1)}
     return Regressor(mean, std, W0, Wc, Wcont, spread, heads, pspread, meta)

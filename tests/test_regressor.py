@@ -1,0 +1,184 @@
+"""The feature regressor: features, training, the model file, sqfit.regress
+and the fit's use of it."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import sqfit
+from sqfit.datasets.sample import sample_path
+from sqfit.geometry.rotations import matrix_from_axis_angle, rotation_angle_between
+from sqfit.geometry.view import view_angles, view_rotation
+from sqfit.regressor import ModelError, Regression, Regressor, load_model, regress
+from sqfit.regressor.features import BLOCKS, FEATURE_VERSION, LENGTH, features
+from sqfit.regressor.model import YAW_BINS, fit_ridge, soft_labels
+from sqfit.regressor.targets import sample_targets
+from sqfit.regressor.training import train
+
+
+@pytest.fixture(scope="module")
+def embedded():
+    return sqfit.datasets.load(sample_path(), "test")
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """A small generated training set and the model trained on it."""
+    from sqfit.datasets.synth import synthesize
+
+    root = tmp_path_factory.mktemp("reg") / "ds"
+    synthesize(root, 12, 321, size=96, train_fraction=1.0, categories=["laptop", "refrigerator"], progress=False)
+    ds = sqfit.datasets.load(root, "train")
+    return root, ds, train(ds, seed=3, command="test")
+
+
+def test_features_are_deterministic_and_of_fixed_length(embedded):
+    s = embedded[0]
+    x = features(s.image, s.masks, s.category, s.keypoints, s.camera)
+    assert x.shape == (LENGTH,) == (sum(n for _, n in BLOCKS),)
+    assert np.all(np.isfinite(x))
+    assert np.array_equal(x, features(s.image, s.masks, s.category, s.keypoints, s.camera))
+    # the keypoints block moves with the keypoints, the category block with the category
+    y = features(s.image, s.masks, s.category, None, s.camera)
+    start = sum(n for name, n in BLOCKS[:[b for b, _ in BLOCKS].index("keypoints")])
+    assert not np.array_equal(x[start:start + 51], y[start:start + 51])
+    other = "door" if s.category != "door" else "laptop"
+    assert not np.array_equal(x[-18:], features(s.image, s.masks, other, s.keypoints, s.camera)[-18:])
+
+
+def test_features_refuse_an_empty_or_missing_object_mask(embedded):
+    s = embedded[0]
+    with pytest.raises(ValueError, match=r"masks\['object'\] is empty"):
+        features(s.image, {**s.masks, "object": np.zeros_like(s.masks["object"])}, s.category)
+    with pytest.raises(ValueError, match=r"masks\['object'\] is missing"):
+        features(s.image, {"human": s.masks["human"]}, s.category)
+    with pytest.raises(ValueError, match="category must be one of"):
+        features(s.image, s.masks, "sofa")
+
+
+@pytest.mark.parametrize("theta,elevation,ray", [(0.0, 0.1, (0, 0, 1)), (2.5, 0.4, (0.3, -0.2, 1.0)),
+                                                 (-1.2, -0.2, (-0.4, 0.3, 1.0)), (3.1, 0.7, (0.1, 0.5, 1.0))])
+def test_view_angles_invert_view_rotation(theta, elevation, ray):
+    t, e = view_angles(view_rotation(theta, elevation, ray), ray)
+    assert abs((t - theta + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+    assert abs(e - elevation) < 1e-9
+
+
+def test_targets_describe_the_ground_truth_rotation(embedded):
+    from sqfit.regressor.targets import mask_ray
+
+    s = embedded[3]
+    theta, cont, parts = sample_targets(s)
+    p = s.gt["object"]["parameters"]
+    R = matrix_from_axis_angle(np.array([p["rot_x"], p["rot_y"], p["rot_z"]]))
+    # the embedded objects stand upright: yaw and elevation along the ray give the rotation back
+    err = math.degrees(rotation_angle_between(view_rotation(theta, cont[0], mask_ray(s.masks["object"], s.camera)), R))
+    assert err < 1.0
+    assert all(0.0 <= u <= 1.0 for u in parts.values())
+
+
+def test_soft_labels_and_ridge():
+    Y = soft_labels(np.array([0.0, math.pi]))
+    assert np.allclose(Y.sum(axis=1), 1.0) and Y[0].argmax() == 0 and Y[1].argmax() == YAW_BINS // 2
+    rng = np.random.default_rng(0)
+    Z = rng.normal(size=(80, 5))
+    y = Z @ np.array([1.0, -2.0, 0.0, 0.5, 0.0]) + 3.0 + 0.01 * rng.normal(size=80)
+    w, loo = fit_ridge(Z, y)
+    assert loo < 0.1
+    assert np.allclose(Z @ w[:-1] + w[-1], y, atol=0.2)
+
+
+def test_train_predict_round_trip(small, tmp_path):
+    _, ds, model = small
+    assert model.meta["samples"] == len(ds) and model.meta["command"] == "test"
+    path = tmp_path / "m.npz"
+    model.save(path)
+    loaded = Regressor.load(path)
+    assert loaded.meta["command"] == "test" and loaded.meta["feature_version"] == FEATURE_VERSION
+    s = ds[0]
+    x = features(s.image, s.masks, s.category, s.keypoints, s.camera)
+    p0, c0, *_ = model.predict(x, s.category)
+    p1, c1, *_ = loaded.predict(x, s.category)
+    assert np.allclose(p0, p1, atol=1e-4) and np.allclose(c0, c1, atol=1e-3)
+    # it learned its training set: the true yaw's bin is far more probable than a uniform guess
+    hits = []
+    for k in range(len(ds)):
+        s = ds[k]
+        r = regress(s.image, s.masks, s.category, s.keypoints, s.camera, model=loaded)
+        theta, _, _ = sample_targets(s)
+        hits.append(r.yaw_probabilities[int(round(theta / (2 * math.pi / YAW_BINS))) % YAW_BINS])
+    assert np.mean(hits) > 5.0 / YAW_BINS
+
+
+def test_model_file_errors_say_how_to_retrain(small, tmp_path):
+    _, _, model = small
+    with pytest.raises(ModelError, match="sqfit train-regressor"):
+        Regressor.load(tmp_path / "missing.npz")
+    path = tmp_path / "m.npz"
+    model.save(path)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(ModelError, match="unreadable.*sqfit train-regressor"):
+        Regressor.load(truncated)
+    old = Regressor(**{**model.__dict__, "meta": dict(model.meta)})
+    old.save(path)
+    with np.load(path) as d:
+        arrays = {k: d[k] for k in d.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["feature_version"] = FEATURE_VERSION + 1
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    with pytest.raises(ModelError, match=f"feature version {FEATURE_VERSION + 1}.*sqfit train-regressor"):
+        Regressor.load(path)
+
+
+def test_regress_with_the_shipped_model(embedded):
+    s = embedded[embedded.ids.index("laptop_0001")]
+    r = regress(s.image, s.masks, s.category, s.keypoints, s.camera)
+    assert r.yaw_probabilities.shape == (YAW_BINS,) and abs(r.yaw_probabilities.sum() - 1) < 1e-9
+    assert 0.0 <= r.flip_probability <= 1.0 and len(r.yaw_modes(2)) >= 1
+    lo, hi = sqfit.load_template("laptop").part("lid").joint.limits
+    assert lo <= r.part_states["lid"] <= hi
+    assert r.rotation.shape == (3, 3)
+    back = Regression.from_dict(json.loads(json.dumps(r.to_dict())))
+    assert np.allclose(back.rotation, r.rotation)
+    assert "train-regressor" in load_model().meta["command"]
+    with pytest.raises(ValueError, match=r"masks\['object'\]"):
+        regress(s.image, {"human": s.masks["human"]}, s.category)
+    with pytest.raises(ValueError, match="category"):
+        regress(s.image, s.masks, "sofa")
+
+
+def test_the_fit_starts_from_the_regressor_and_can_do_without(embedded):
+    s = embedded[embedded.ids.index("laptop_0001")]
+    fast = dict(keep_hypotheses=1, search_evals=40, max_nfev=10, human_flip=False)
+    full = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, **fast)
+    blind = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, variant="no_regressor", **fast)
+    off = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, regressor=False, **fast)
+    only = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, variant="regressor_only", **fast)
+    assert full.regression is not None and blind.regression is None and off.regression is None
+    assert full.stages["object"]["hypotheses"] < blind.stages["object"]["hypotheses"]
+    assert off.stages["object"]["hypotheses"] == blind.stages["object"]["hypotheses"]
+    assert "joint" not in only.stages and only.success
+    # regressor_only is the regressor's rotation, placed on the mask
+    q = sqfit.FitResult.from_dict(only.to_dict())
+    R = matrix_from_axis_angle(np.array([q.object.params[f"rot_{a}"].value for a in "xyz"]))
+    assert math.degrees(rotation_angle_between(R, only.regression.rotation)) < 1e-3
+    with pytest.raises(ModelError, match="sqfit train-regressor"):
+        sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, regressor_model="/nonexistent/m.npz")
+
+
+def test_train_regressor_command(small, tmp_path):
+    root, _, _ = small
+    out = tmp_path / "model.npz"
+    r = subprocess.run([sys.executable, "-m", "sqfit", "-q", "train-regressor", str(root), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert Regressor.load(out).meta["command"] == f"sqfit -q train-regressor {root} --out {out}"
+    r = subprocess.run([sys.executable, "-m", "sqfit", "train-regressor", str(tmp_path / "none")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "does not exist" in r.stderr
