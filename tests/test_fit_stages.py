@@ -316,3 +316,44 @@ def test_the_search_sees_a_large_image_at_its_own_smaller_size():
     r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, yaw_hypotheses=8, search_evals=60)
     assert r.success and r.stages["object"]["evaluations"] > 0
     assert "joint/parts" in r.terms  # the IUV proxy's labels, made at 256 px, served the joint stage at 1024
+
+
+def _shifted(P, dx):
+    Q = P.copy()
+    Q.set("tx", Q["tx"].value + dx, clip=True)
+    return Q
+
+
+def test_an_object_off_its_mask_fails_the_fit(monkeypatch):
+    s = make_scene("drawer", 2, 77, 96)
+    assert s.masks["object"].sum() >= FitOptions().object_iou_min_pixels
+    real = pipeline.fit_object
+
+    def off_the_mask(*a, **k):
+        P, info, search = real(*a, **k)
+        return _shifted(P, 3.0), info, search
+
+    monkeypatch.setattr(pipeline, "fit_object", off_the_mask)
+    fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, joint_stage=False)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
+    assert not r.success and "object mask IoU 0.00 < object_iou_min 0.5" in r.message
+    # below the pixel floor the guard does not judge
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, object_iou_min_pixels=10**6, **fast)
+    assert r.success
+
+
+def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
+    s = make_scene("drawer", 2, 77, 96)
+    real = pipeline._joint
+
+    def astray(h, ph, t, po, *a):
+        ph2, po2 = real(h, ph, t, po, *a)
+        return ph2, _shifted(po2, 3.0)
+
+    monkeypatch.setattr(pipeline, "_joint", astray)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    assert r.success, r.message
+    assert "the search's solution kept" in r.stages["object"]["mask_guard"]
+    assert r.stages["object"]["mask_iou"] >= 0.5
+    assert pipeline.object_mask_iou(r.human, r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints,
+                                                                     s.camera)) >= 0.5

@@ -103,6 +103,8 @@ class FitOptions:
     joint_root_rad: float = 0.35  # ... and within this of its rotation vector
     joint_accept_ratio: float = 1.1  # the joint stage is kept if its image loss is at most ratio * before + slack
     joint_accept_slack: float = 0.02
+    object_iou_min: float = 0.5  # an accepted object covers its mask with at least this IoU ...
+    object_iou_min_pixels: int = 200  # ... when the mask has at least this many pixels (else the fit fails)
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean

@@ -27,6 +27,7 @@ def run(obs, options, category, id=None):
     result = FitResult(category=category, variant=options.variant, id=id, image=obs.image, camera=obs.camera,
                        observations=obs, options=options)
     ph = po = None
+    candidates = []  # object solutions, preferred first: the joint stage's, then the search's
     runs = lambda name, human: all(conditions(obs, options, t, human)(c) for c in recipes.stage(name).when)  # noqa: E731
     try:
         if "human" in obs.masks or obs.keypoints is not None:
@@ -37,13 +38,53 @@ def run(obs, options, category, id=None):
             po, info, search = fit_object(t, obs, options, ph)
             result.stages["object"] = info
             result.terms["object/search_loss"] = info["loss"]
+            candidates = [po]
             if runs("joint", ph is not None):
                 ph, po = _joint(h, ph, t, po, obs, options, search, result)
+                candidates = [po] + [c for c in candidates if c is not po]
     except Diverged as exc:
         result.success, result.message = False, f"Diverged: {exc}"
     result.human = h.pose(ph) if ph is not None else None
     result.object = t.pose(po) if po is not None else None
+    if result.success and candidates and options.flags.optimise_object:
+        _mask_guard(result, t, candidates, obs, options)
     return _checked(result)
+
+
+def object_mask_iou(human, obj, obs):
+    """The IoU of the object's visible silhouette (the person rendered too,
+    so either may hide the other) with the object mask: what ``sqfit eval``
+    reports as object_mask_iou."""
+    from ..evaluation.metrics import fit_mask_iou
+
+    models = {"object": {"primitives": obj.records()}}
+    if human is not None:
+        models["human"] = {"primitives": human.records()}
+    return fit_mask_iou(models, obs.masks, obs.camera)["object_mask_iou"]
+
+
+def _mask_guard(result, template, candidates, obs, options):
+    """The object must explain its own mask: with a mask of at least
+    ``object_iou_min_pixels``, the first candidate (the joint stage's
+    solution, then the search's) whose IoU reaches ``object_iou_min`` is
+    kept; if none does, the fit fails with that reason."""
+    if int(obs.masks["object"].sum()) < options.object_iou_min_pixels:
+        return
+    ious = []
+    for P in candidates:
+        model = result.object if P is candidates[0] else template.pose(P)
+        ious.append(object_mask_iou(result.human, model, obs))
+        if ious[-1] >= options.object_iou_min:
+            result.object = model
+            result.stages["object"]["mask_iou"] = ious[-1]
+            if len(ious) > 1:
+                result.stages["object"]["mask_guard"] = (f"the joint stage's object had mask IoU {ious[0]:.2f}; "
+                                                         f"the search's solution kept")
+            return
+    result.stages["object"]["mask_iou"] = max(ious)
+    result.success = False
+    result.message = (f"object mask IoU {max(ious):.2f} < object_iou_min {options.object_iou_min:g}: "
+                      f"no pose found explains the object mask")
 
 
 def _joint(h, ph, t, po, obs, options, search, result):
