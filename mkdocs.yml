@@ -7,6 +7,7 @@ nav:
   - Fit your own photos: photos.md
   - Representation: representation.md
   - Fitting: fitting.md
+  - Regressor: regressor.md
   - Posterior: posterior.md
   - "Notebook: uncertainty analysis": notebooks/uncertainty_analysis.ipynb
   - "Notebook: calibration": notebooks/calibration.ipynb
