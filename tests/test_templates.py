@@ -192,3 +192,24 @@ def test_export_keeps_named_parts(tmp_path):
     assert scene.graph.transforms.parents["laptop/lid"] == "laptop/base"
     with pytest.raises(ValueError, match="path"):
         m.export(tmp_path / "laptop.stl")
+
+
+@pytest.mark.parametrize("name", EXPECTED)
+def test_every_moving_part_has_a_handle_on_its_own_surface(name):
+    """A leaf's handle (the point a hand holds, template data) lies on its
+    part, within the few centimetres a handle stands proud of a door, and
+    nearer to it than to any other part, at both joint limits."""
+    t = load_template(name)
+    assert t.leaves
+    for leaf in t.leaves:
+        assert leaf.handle is not None, f"{name}.{leaf.name} has no handle"
+    for limit in (0, 1):
+        P = t.parameters()
+        for leaf in t.leaves:
+            P.set(f"{leaf.name}.q", leaf.joint.limits[limit])
+        posed = t.pose(P)
+        for leaf, h in ((t.part(n), p) for n, p in posed.handles().items()):
+            gap = {n: float(np.min(np.linalg.norm(sq.sample(6000, rng=np.random.default_rng(0))[0] - h, axis=1)))
+                   for n, sq in posed.primitives.items()}
+            assert gap[leaf.name] < 0.04, (name, leaf.name, gap[leaf.name])
+            assert min(gap, key=gap.get) == leaf.name, (name, leaf.name, gap)
