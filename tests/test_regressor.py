@@ -182,3 +182,23 @@ def test_train_regressor_command(small, tmp_path):
     r = subprocess.run([sys.executable, "-m", "sqfit", "train-regressor", str(tmp_path / "none")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+def test_the_posterior_also_starts_from_the_regressors_yaw_modes(embedded):
+    from sqfit.posterior.sampling import regressor_starts
+    from sqfit.posterior.settings import SamplerSettings
+
+    s = embedded[embedded.ids.index("laptop_0001")]
+    r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, keep_hypotheses=1, search_evals=40,
+                  max_nfev=10, human_flip=False)
+    z_fit = np.arange(9 + 1, dtype=float)  # any vector of the laptop's search space
+    starts = regressor_starts(r, z_fit, SamplerSettings())
+    modes = [m for m in r.regression.yaw_modes(2) if m[1] >= SamplerSettings().min_mode_weight]
+    assert len(starts) == len(modes) >= 1
+    for z, (theta, _) in zip(starts, modes):
+        assert np.array_equal(z[3:], z_fit[3:])  # only the rotation is the regressor's
+        expected = view_rotation(theta, r.regression.elevation, r.regression.ray)
+        assert math.degrees(rotation_angle_between(matrix_from_axis_angle(z[:3]), expected)) < 1e-3
+    no_regressor = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, regressor=False,
+                             keep_hypotheses=1, search_evals=40, max_nfev=10, human_flip=False)
+    assert regressor_starts(no_regressor, z_fit, SamplerSettings()) == []

@@ -63,7 +63,8 @@ def _softmax(a):
     return e / e.sum(axis=1, keepdims=True)
 
 
-def _with_bias(Z):
+def with_bias(Z):
+    """``Z`` with a column of ones appended (the models' intercept)."""
     return np.hstack([Z, np.ones((len(Z), 1))])
 
 
@@ -150,7 +151,7 @@ class Regressor:
         (5,), parts {leaf: fraction}, parts spread {leaf: rms})`` of one
         feature vector."""
         c = CATEGORIES.index(category)
-        zb = _with_bias(self.standardise(x))
+        zb = with_bias(self.standardise(x))
         p = softmax_probs(zb, np.array([c]), self.yaw_shared, self.yaw_category)[0]
         zb = zb[0]
         cont = zb @ self.continuous[c]

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..templates.template import CATEGORIES, load_template
 from .features import LENGTH, features
-from .model import (SOFTMAX_PENALTIES, YAW_BINS, Regressor, _with_bias, fit_ridge, fit_softmax, soft_labels,
+from .model import (SOFTMAX_PENALTIES, YAW_BINS, Regressor, with_bias, fit_ridge, fit_softmax, soft_labels,
                     softmax_probs)
 from .targets import CONTINUOUS, sample_targets
 
@@ -95,7 +95,7 @@ def train(dataset, seed=0, command=""):
     X, cats, theta, cont, parts = training_table(dataset)
     mean, std = X.mean(axis=0), X.std(axis=0)
     std = np.where(std > 1e-8, std, 1.0)
-    Z = _with_bias((X - mean) / std)
+    Z = with_bias((X - mean) / std)
     pen, scores = choose_softmax_penalties(Z, cats, theta, seed)
     W0, Wc = fit_softmax(Z, cats, soft_labels(theta), pen, len(CATEGORIES))
     Wcont, spread = _continuous_heads(Z, cats, cont)
