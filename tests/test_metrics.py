@@ -100,3 +100,15 @@ def test_tables_per_category_and_mean():
     assert "| door | 2 |" in md and "| mean |" in md
     assert metrics.format_table(summ, "csv").splitlines()[0].startswith("category,n,")
     assert json.loads(metrics.format_table(summ, "json"))["mean"]["n"] == 3
+
+
+def test_part_state_errors_by_joint_type():
+    from sqfit.evaluation.report import _joint_type_section, joint_type_errors
+
+    rows = [{"success": True, "category": "drawer", "part_state_errors": {"drawer": 3.0}},
+            {"success": True, "category": "refrigerator", "part_state_errors": {"door": 10.0, "freezer_door": 20.0}},
+            {"success": False, "category": "laptop", "part_state_errors": {"lid": 99.0}}]
+    assert joint_type_errors(rows) == {"prismatic": [3.0], "revolute": [10.0, 20.0]}
+    table = "\n".join(_joint_type_section({"full": rows, "rigid": rows[:1]}))
+    assert "| full | 1 | 3.00 | 3.00 | 2 | 15.00 | 15.00 |" in table
+    assert "| rigid | 1 | 3.00 | 3.00 |  | | " in table

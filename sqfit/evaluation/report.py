@@ -231,6 +231,7 @@ def format_report(rows_by_label, fmt="md") -> str:
             lines.append(f"| {label} | {m['n']} | {s['failed']} | " + " | ".join(_f(m.get(c)) for c in COMPARE)
                          + f" | {_f(s['median_seconds'])} |")
         lines.append("")
+    lines += _joint_type_section(rows_by_label)
     lines += _calibration_sections(rows_by_label)
     for label, s in summ.items():
         if s["categories"]:
@@ -241,6 +242,38 @@ def format_report(rows_by_label, fmt="md") -> str:
             lines += [f"- {r['id']}: {r['message']}" for r in fails]
             lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def joint_type_errors(rows):
+    """``{joint type: [per-leaf part-state errors]}`` of the successful rows
+    (degrees for revolute joints, cm for prismatic ones; the leaves' joint
+    types from their category's template)."""
+    from ..templates.template import load_template
+
+    out = {}
+    for r in rows:
+        if not r["success"]:
+            continue
+        for leaf, err in (r.get("part_state_errors") or {}).items():
+            kind = load_template(r["category"]).part(leaf).joint.type
+            out.setdefault(kind, []).append(float(err))
+    return out
+
+
+def _joint_type_section(rows_by_label):
+    per = {label: joint_type_errors(rows) for label, rows in rows_by_label.items()}
+    kinds = sorted({k for v in per.values() for k in v})
+    if not kinds:
+        return []
+    unit = {"revolute": "deg", "prismatic": "cm"}
+    lines = ["**part-state error by joint type** (every leaf of every fitted sample)", "",
+             "| variant | " + " | ".join(f"{k}: leaves | median ({unit.get(k, '')}) | mean" for k in kinds) + " |",
+             "|---|" + "---|---|---|" * len(kinds)]
+    for label, errs in per.items():
+        cells = [f"{len(errs[k])} | {np.median(errs[k]):.2f} | {np.mean(errs[k]):.2f}" if errs.get(k) else " | | "
+                 for k in kinds]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def calibration_rows(rows):
