@@ -355,5 +355,4 @@ def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
     assert r.success, r.message
     assert "the search's solution kept" in r.stages["object"]["mask_guard"]
     assert r.stages["object"]["mask_iou"] >= 0.5
-    assert pipeline.object_mask_iou(r.human, r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints,
-                                                                     s.camera)) >= 0.5
+    assert pipeline.object_mask_iou(r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)) >= 0.5

@@ -51,16 +51,22 @@ def run(obs, options, category, id=None):
     return _checked(result)
 
 
-def object_mask_iou(human, obj, obs):
-    """The IoU of the object's visible silhouette (the person rendered too,
-    so either may hide the other) with the object mask: what ``sqfit eval``
-    reports as object_mask_iou."""
-    from ..evaluation.metrics import fit_mask_iou
+def object_mask_iou(obj, obs):
+    """How much of the object mask the fitted object explains: the IoU of
+    its silhouette (fast renderer) with the mask, where silhouette pixels on
+    the observed human mask do not count against it (the person may hide
+    them).  Unlike ``sqfit eval``'s object_mask_iou, the fitted person is
+    not drawn: an error of the person's fit does not fail the object's."""
+    from ..render.fast import render_masks
+    from ..render.scene import INSTANCE_IDS
+    from ..evaluation.metrics import primitives
 
-    models = {"object": {"primitives": obj.records()}}
-    if human is not None:
-        models["human"] = {"primitives": human.records()}
-    return fit_mask_iou(models, obs.masks, obs.camera)["object_mask_iou"]
+    seen = render_masks([(INSTANCE_IDS["object"], primitives(obj.records()))], obs.camera)["object"]
+    mask = obs.masks["object"]
+    spill = seen & ~mask
+    if "human" in obs.masks:
+        spill &= ~obs.masks["human"]
+    return float(np.count_nonzero(seen & mask) / max(np.count_nonzero(mask | spill), 1))
 
 
 def _mask_guard(result, template, candidates, obs, options):
@@ -73,7 +79,7 @@ def _mask_guard(result, template, candidates, obs, options):
     ious = []
     for P in candidates:
         model = result.object if P is candidates[0] else template.pose(P)
-        ious.append(object_mask_iou(result.human, model, obs))
+        ious.append(object_mask_iou(model, obs))
         if ious[-1] >= options.object_iou_min:
             result.object = model
             result.stages["object"]["mask_iou"] = ious[-1]
