@@ -336,7 +336,7 @@ def test_an_object_off_its_mask_fails_the_fit(monkeypatch):
     monkeypatch.setattr(pipeline, "fit_object", off_the_mask)
     fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, joint_stage=False)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
-    assert not r.success and "object mask IoU 0.00 < object_iou_min 0.5" in r.message
+    assert not r.success and "object mask IoU 0.000 < object_iou_min 0.5" in r.message
     # below the pixel floor the guard does not judge
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, object_iou_min_pixels=10**6, **fast)
     assert r.success

@@ -105,6 +105,7 @@ class FitOptions:
     joint_accept_slack: float = 0.02
     object_iou_min: float = 0.5  # an accepted object covers its mask with at least this IoU ...
     object_iou_min_pixels: int = 200  # ... when the mask has at least this many pixels (else the fit fails)
+    object_iou_margin_px: float = 3.0  # the human mask, grown by this at 256 px, may hide the object's silhouette
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean

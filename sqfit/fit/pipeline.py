@@ -51,12 +51,13 @@ def run(obs, options, category, id=None):
     return _checked(result)
 
 
-def object_mask_iou(obj, obs):
+def object_mask_iou(obj, obs, margin_px=0.0):
     """How much of the object mask the fitted object explains: the IoU of
     its silhouette (fast renderer) with the mask, where silhouette pixels on
-    the observed human mask do not count against it (the person may hide
-    them).  Unlike ``sqfit eval``'s object_mask_iou, the fitted person is
-    not drawn: an error of the person's fit does not fail the object's."""
+    the observed human mask, grown by ``margin_px``, do not count against it
+    (the person may hide them).  Unlike ``sqfit eval``'s object_mask_iou,
+    the fitted person is not drawn: an error of the person's fit does not
+    fail the object's."""
     from ..render.fast import render_masks
     from ..render.scene import INSTANCE_IDS
     from ..evaluation.metrics import primitives
@@ -65,8 +66,18 @@ def object_mask_iou(obj, obs):
     mask = obs.masks["object"]
     spill = seen & ~mask
     if "human" in obs.masks:
-        spill &= ~obs.masks["human"]
+        spill &= ~grown(obs.masks["human"], margin_px)
     return float(np.count_nonzero(seen & mask) / max(np.count_nonzero(mask | spill), 1))
+
+
+def grown(mask, px):
+    """``mask`` dilated by ``px`` pixels (a square of side ``2 px + 1``)."""
+    import cv2
+
+    k = int(round(px))
+    if k <= 0:
+        return mask
+    return cv2.dilate(mask.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)) > 0
 
 
 def _mask_guard(result, template, candidates, obs, options):
@@ -79,7 +90,7 @@ def _mask_guard(result, template, candidates, obs, options):
     ious = []
     for P in candidates:
         model = result.object if P is candidates[0] else template.pose(P)
-        ious.append(object_mask_iou(model, obs))
+        ious.append(object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale))
         if ious[-1] >= options.object_iou_min:
             result.object = model
             result.stages["object"]["mask_iou"] = ious[-1]
@@ -89,7 +100,7 @@ def _mask_guard(result, template, candidates, obs, options):
             return
     result.stages["object"]["mask_iou"] = max(ious)
     result.success = False
-    result.message = (f"object mask IoU {max(ious):.2f} < object_iou_min {options.object_iou_min:g}: "
+    result.message = (f"object mask IoU {max(ious):.3f} < object_iou_min {options.object_iou_min:g}: "
                       f"no pose found explains the object mask")
 
 
