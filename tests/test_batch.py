@@ -18,9 +18,10 @@ from sqfit.cli.batch import completed_ids, fit_sample, run_batch
 from sqfit.datasets.format import ERROR
 from sqfit.cli.main import main
 
-# a cheap fit: the batch machinery is under test here, not the fit's accuracy
+# a cheap fit: the batch machinery is under test here, not the fit's accuracy (so the
+# mask guard, which a cheap search may not satisfy, is off: tests/test_fit_stages.py has it)
 FAST = dict(yaw_hypotheses=4, keep_hypotheses=1, search_evals=40, max_nfev=10, human_flip=False,
-            joint_stage=False)
+            joint_stage=False, object_iou_min=0.0)
 FAST_ARGS = [a for k, v in FAST.items() for a in ("--option", f"{k}={json.dumps(v)}")]
 
 

@@ -12,8 +12,9 @@ from sqfit.cli.main import main
 from sqfit.datasets.synth import make_scene
 
 CATS = ("laptop", "door", "drawer", "book", "refrigerator", "trashcan", "microwave", "cardboard")
+# cheap fits (the mask guard off: a cheap search may miss the mask, and the guard is not under test here)
 FAST = ["yaw_hypotheses=4", "keep_hypotheses=1", "search_evals=30", "max_nfev=8", "human_flip=False",
-        "proxy_rounds=0", "elevation_hypotheses=[15.0]"]
+        "proxy_rounds=0", "elevation_hypotheses=[15.0]", "object_iou_min=0.0"]
 
 
 def coco(kp):
