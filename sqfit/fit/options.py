@@ -163,6 +163,10 @@ def coerced(name, value, default):
             if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
                 raise TypeError
             return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        if kind is str:
+            if not isinstance(value, str):
+                raise TypeError
+            return value
         if kind is int:
             if isinstance(value, bool) or int(value) != value:
                 raise TypeError
