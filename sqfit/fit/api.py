@@ -218,7 +218,7 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     """
     opts = (options or FitOptions()).with_overrides(variant=variant, **overrides)
     obs = check_inputs(image, masks, category, keypoints, camera, object_keypoints, mask_labels)
-    if opts.uses_regressor or not opts.flags.optimise_object:
+    if opts.uses_regressor:
         from ..regressor import load_model
 
         load_model(opts.regressor_model or None)  # a missing or stale model fails here, before any work

@@ -140,7 +140,7 @@ def proxy_rounds(search, refined, full, steps, obs, options):
 def regression_of(t, obs, options):
     """The regressor's estimate for stage object_search, or None when the
     fit does not use it."""
-    if not (options.uses_regressor or not options.flags.optimise_object):
+    if not options.uses_regressor:
         return None
     from ..regressor import predict
 
@@ -165,7 +165,7 @@ def fit_object(t, obs, options, ph=None):
     if not options.flags.optimise_object:
         best_v, best_z = placed(search, regression)
         return _finish(search, best_v, best_z, options, t0, 1, regression)
-    hyps = search_starts(search, options, regression if options.uses_regressor else None)
+    hyps = search_starts(search, options, regression)
     refined, full, steps = refine(search, hyps, options)
     use_proxy = search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0 and t.leaves
     if use_proxy:

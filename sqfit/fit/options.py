@@ -126,8 +126,10 @@ class FitOptions:
 
     @property
     def uses_regressor(self) -> bool:
-        """Whether the object search starts from the regressor."""
-        return self.regressor and self.flags.regressor
+        """Whether the fit needs the regressor: to start the object search
+        (``regressor``, unless variant no_regressor), or as the answer
+        (variant regressor_only)."""
+        return (self.regressor and self.flags.regressor) or not self.flags.optimise_object
 
     @property
     def flags(self):

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry.rotations import axis_angle_from_matrix
+from ..geometry.view import view_rotation
 from .modes import find_modes
 from .posterior import ModeChain, Posterior
 from .settings import SamplerSettings
@@ -196,9 +198,6 @@ def regressor_starts(result, z_fit, settings):
     """Extra mode starts from the regressor the fit started from: the fit's
     vector turned to each yaw mode of the regressor's distribution that holds
     at least ``min_mode_weight`` (its elevation, along the mask's ray)."""
-    from ..geometry.rotations import axis_angle_from_matrix
-    from ..geometry.view import view_rotation
-
     regression = result.regression
     if regression is None:
         return []
