@@ -18,7 +18,7 @@ import numpy as np
 
 import sqfit
 from sqfit.cli.batch import sample_inputs
-from sqfit.fit.problem import PROBLEMS
+from sqfit.fit.problem import PROBLEMS, LeastSquares
 
 
 def _ms(call, seconds=1.0):
@@ -41,20 +41,30 @@ def main(argv=None):
     s = ds[next(i for i, sid in enumerate(ds.ids) if sid.rsplit("_", 1)[0] == args.category)]
     masks, kp, extra = sample_inputs(s, "full")
     PROBLEMS.clear()
+    solved = {}  # id of a built problem -> (a bound copy, the point of its last solve)
+    solve = LeastSquares.solve
+
+    def recording(self, x0, lo, hi, max_nfev=60):
+        x, info = solve(self, x0, lo, hi, max_nfev)
+        solved[id(self.fJ)] = (self, x)
+        return x, info
+
+    LeastSquares.solve = recording
     sqfit.fit(s.image, masks, s.category, kp, s.camera, **extra, **kw)
+    LeastSquares.solve = solve
     print(f"problems built for {s.id}" + (f" with {args.option}" if args.option else ""))
-    print("| problem | residuals x variables | build (s) | Jacobian SX instructions | ms, into numpy "
-          "| ms, DM + np.asarray |")
-    print("|---|---|---|---|---|---|")
+    print("| problem | residuals x variables | build (s) | graph Jacobian SX instructions | ms, whole Jacobian "
+          "| ms, graph part into numpy | ms, graph part as DM + np.asarray |")
+    print("|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)
     for key, prob in PROBLEMS.items():
         f = prob.fJ.f
         a = [0.1 * rng.random(f.size1_in(i)) for i in range(f.n_in())]
         name = key[0] if key[0].startswith("human") else f"{key[0]} ({s.category})"
-        shape = prob.fJ.shapes[0]
-        print(f"| {name} | {shape[0]} x {shape[1]} | {PROBLEMS.build_seconds[key]:.2f} | {f.n_instructions():,} | "
-              f"{_ms(lambda: prob.fJ(*a)):.2f} | {_ms(lambda: np.asarray(f(*a))):.2f} |")
-
+        bound, x = solved[id(prob.fJ)]
+        whole = _ms(lambda: bound.jacobian(x + 1e-9 * rng.random(len(x))))  # a new point: lookups and z too
+        print(f"| {name} | {prob.n_res} x {f.size1_in(0)} | {PROBLEMS.build_seconds[key]:.2f} | {f.n_instructions():,} | "
+              f"{whole:.2f} | {_ms(lambda: prob.fJ(*a)):.2f} | {_ms(lambda: np.asarray(f(*a))):.2f} |")
 
 if __name__ == "__main__":
     main()

@@ -8,6 +8,7 @@ import pytest
 import sqfit
 from sqfit import Camera
 from sqfit.fit import FitOptions, terms
+from sqfit.fit.terms import image as image_terms
 from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
 from sqfit.observe.maps import outside_distance
 from sqfit.render import render
@@ -82,8 +83,8 @@ def test_silhouette_term_recovers_a_translation(human):
     P2.set("tx", P["tx"].value + 0.2)
     r_off = terms.silhouette_residuals(terms.primitive_samples(h.pose(P2).raw), cam.K, dt_lookup(dt))
     assert np.mean(r_off) > 5 * max(np.mean(r_true), 0.1)
-    xv, _ = solve_translation(h, P, lambda mm, v, inp: {"sil": (1.0, terms.silhouette_residuals(
-        terms.primitive_samples(mm.raw), cam.K, inp.map("dt")))}, (0.08, 0.05, 0.0), maps={"dt": dt})
+    xv, _ = solve_translation(h, P, lambda mm, v, inp: {"sil": (1.0, image_terms.outside(
+        inp, *terms.sample_projections(terms.primitive_samples(mm.raw), cam.K), "dt"))}, (0.08, 0.05, 0.0), maps={"dt": dt})
     assert abs(xv[0] - P["tx"].value) < 0.02 and abs(xv[1] - P["ty"].value) < 0.02
 
 
@@ -191,7 +192,7 @@ def test_a_problem_with_map_inputs_has_the_exact_jacobian(human):
         Q.set(p.name, vary=p.name in ("tx", "ty", "tz", "left_upper_arm.rz"))
     x = ca.SX.sym("x", len(Q.vector()))
     inputs = Inputs()
-    res = terms.silhouette_residuals(terms.primitive_samples(h.pose(Q, x).raw), cam.K, inputs.map("dt"), 3.0)
+    res = image_terms.outside(inputs, *terms.sample_projections(terms.primitive_samples(h.pose(Q, x).raw), cam.K), "dt", 3.0)
     prob = LeastSquares(x, {"sil": (1.0, res)}, inputs).bind(maps={"dt": dt})
     x0 = Q.vector() + np.array([0.07, -0.04, 0.1, 0.2])
     Q0 = Q.updated(x0)
@@ -208,6 +209,48 @@ def test_a_problem_with_map_inputs_has_the_exact_jacobian(human):
         LeastSquares(x, {"sil": (1.0, res)}, inputs).residuals(x0)
     with pytest.raises(ValueError, match="maps missing"):
         LeastSquares(x, {"sil": (1.0, res)}, inputs).bind()
+
+
+def test_a_pointwise_block_matches_the_graph_and_its_jacobian(human):
+    """Coverage through ``Inputs.pointwise`` (compiled for one contour point,
+    chained with the projections' Jacobian in numpy) gives the residuals of
+    the numeric formula and of the same residuals built into the graph, the
+    same Jacobian as the graph's, and one that finite differences confirm;
+    its weight scales it like any block's."""
+    from sqfit.observe.maps import contour_points
+
+    h, P = human
+    cam = Camera.default(128, 128)
+    contour = contour_points(render({"human": h.pose(P)}, cam).instance == 1, n=12)
+    Q = P.copy()
+    for p in list(Q):
+        Q.set(p.name, vary=p.name in ("tx", "ty", "tz", "left_upper_arm.rz"))
+    x = ca.SX.sym("x", len(Q.vector()))
+    samples = terms.primitive_samples(h.pose(Q, x).raw)
+    inputs = Inputs()
+    pts = inputs.array("contour", (12, 2))
+    us, vs = terms.sample_projections(samples, cam.K)
+    n = len(us)
+    pw = inputs.pointwise(lambda z, row: terms.soft_coverage(z[:n], z[n:], row[0], row[1], 1.0), us + vs, pts)
+    prob = LeastSquares(x, {"cov": (4.0, pw)}, inputs).bind(contour=contour)
+    graph = LeastSquares(x, {"cov": (4.0, terms.coverage_residuals(contour, samples, cam.K, 1.0))})
+    x0 = Q.vector() + np.array([0.05, -0.03, 1.5, 0.3])
+    r_np = terms.coverage_residuals(contour, terms.primitive_samples(h.pose(Q.updated(x0)).raw), cam.K, 1.0)
+    r = prob.residuals(x0)
+    assert r.shape == (12,) and np.abs(r).max() > 1.0  # pushed back 1.5 m: uncovered
+    assert np.allclose(r, 2.0 * np.asarray(r_np), atol=1e-9)
+    assert np.allclose(r, graph.residuals(x0), atol=1e-9)
+    J = prob.jacobian(x0)
+    assert J.shape == (12, 4) and np.allclose(J, graph.jacobian(x0), atol=1e-8)
+    eps = 1e-6
+    for k in range(len(x0)):
+        d = np.zeros_like(x0)
+        d[k] = eps
+        fd = (prob.residuals(x0 + d) - prob.residuals(x0 - d)) / (2 * eps)
+        assert np.allclose(J[:, k], fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
+    assert prob.terms(x0)["cov"] == pytest.approx(float(np.sum(r ** 2)))
+    with pytest.raises(ValueError, match="rows"):
+        inputs.pointwise(lambda z, row: z[0], us, np.zeros((0, 2)))
 
 
 def test_one_built_problem_serves_any_observations(human):
@@ -277,7 +320,7 @@ def test_coverage_term_sees_a_model_too_small_for_its_mask(human):
     def blocks(coverage):
         def fn(mm, v, inp):
             s = terms.primitive_samples(mm.raw)
-            out = {"sil": (1.0, terms.silhouette_residuals(s, cam.K, inp.map("dt"), 4.0))}
+            out = {"sil": (1.0, image_terms.outside(inp, *terms.sample_projections(s, cam.K), "dt", 4.0))}
             if coverage:
                 out["cov"] = (1.0, terms.coverage_residuals(contour, s, cam.K, 1.0))
             return out

@@ -54,6 +54,14 @@ class _Posed:
     def samples(self):
         return terms.primitive_samples(self.raw)
 
+    def projections(self, K):
+        """The pixel coordinates ``(us, vs)`` of :attr:`samples` through the
+        intrinsics ``K`` of the context's camera (computed once: the terms on
+        these samples share them, and a problem their Jacobian)."""
+        if not hasattr(self, "_projections"):
+            self._projections = terms.sample_projections(self.samples, K)
+        return self._projections
+
     @cached_property
     def coarse_samples(self):
         return terms.primitive_samples(self.raw, coarse=True)

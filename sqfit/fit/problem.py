@@ -5,24 +5,22 @@ trust-region Gauss-Newton method (scipy's ``least_squares``, method "trf").
 Building a problem (the symbolic graph and its Jacobian) costs more than
 solving it, so a problem is built once per structure (template, free
 parameters, terms in use) and reused from image to image.  What changes from
-one image to the next enters as :class:`Inputs`:
+one image to the next enters as :class:`Inputs`: numbers (keypoints, contour
+points, the camera, the floor, parameter values held fixed) are CasADi
+parameters of the compiled functions, and image maps (the masks' distance
+transforms) are looked up outside CasADi.
 
-- numbers (keypoints, contour points, the camera, the floor, parameter values
-  held fixed) are CasADi parameters of the compiled functions;
-- image maps (the masks' distance transforms) are looked up outside CasADi.
-  A lookup in the graph is the linearisation ``d0 + du (u - u0) + dv (v -
-  v0)`` whose five coefficients are parameters, filled before every
-  evaluation at ``x`` from the bilinear interpolation of the map at the
-  current projections ``(u0, v0)``.  At ``x`` its value and its derivative
-  are exactly the bilinear map's, so the Jacobian is exact and the map
-  never enters the graph.
+A block is either a list of expressions in the graph or a
+:class:`~sqfit.fit.pointwise.Pointwise` block, the rows of one small compiled
+formula (every surface sample against a map, every contour point against
+the samples), whose Jacobian is chained with the Jacobian of its inputs in
+numpy (see :mod:`sqfit.fit.pointwise`).
 """
 
 from __future__ import annotations
 
 import copy
 import logging
-import threading
 import time
 from collections import OrderedDict
 
@@ -30,37 +28,10 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import least_squares
 
+from .dense import DenseEvaluator, bilinear, dt_lookup  # noqa: F401  (bilinear, dt_lookup: re-exported)
+from .pointwise import Pointwise, evaluate
+
 log = logging.getLogger(__name__)
-
-
-def bilinear(img, u, v):
-    """Bilinear interpolation of ``img`` (H, W) at pixel coordinates ``(u,
-    v)`` (x right, y down, clamped at the border) and its derivatives:
-    returns ``(value, d/du, d/dv)``, arrays shaped like ``u``."""
-    img = np.asarray(img, float)
-    H, W = img.shape
-    u, v = np.asarray(u, float), np.asarray(v, float)
-    uc, vc = np.clip(u, 0, W - 1), np.clip(v, 0, H - 1)
-    i = np.minimum(np.floor(uc).astype(int), W - 2)
-    j = np.minimum(np.floor(vc).astype(int), H - 2)
-    fx, fy = uc - i, vc - j
-    a, b = img[j, i], img[j, i + 1]
-    c, d = img[j + 1, i], img[j + 1, i + 1]
-    val = a * (1 - fx) * (1 - fy) + b * fx * (1 - fy) + c * (1 - fx) * fy + d * fx * fy
-    du = ((b - a) * (1 - fy) + (d - c) * fy) * ((u >= 0) & (u <= W - 1))
-    dv = ((c - a) * (1 - fx) + (d - b) * fx) * ((v >= 0) & (v <= H - 1))
-    return val, du, dv
-
-
-def dt_lookup(dt):
-    """A numpy lookup ``(u, v) -> values`` of an (H, W) map, the
-    :func:`bilinear` interpolation (for reporting and tests; inside a
-    problem, maps enter through :meth:`Inputs.map`)."""
-
-    def lookup(u, v):
-        return bilinear(dt, u, v)[0]
-
-    return lookup
 
 
 class Inputs:
@@ -69,7 +40,7 @@ class Inputs:
 
     def __init__(self):
         self.arrays = OrderedDict()  # name -> (SX symbol, shape)
-        self.lookups = []  # (map name, U, V, (u0, v0, d0, du, dv) symbols)
+        self.maps = set()  # the names of the image maps pointwise blocks look up
 
     def array(self, name, shape):
         """A parameter array: an object array of CasADi scalars of ``shape``
@@ -85,23 +56,17 @@ class Inputs:
             self.arrays[name] = (s, shape)
         return np.array([s[k] for k in range(s.numel())], dtype=object).reshape(shape)
 
-    def map(self, name):
-        """A lookup ``(u, v) -> d`` of the image map given as ``name`` at bind
-        time (linearised at the current point, see the module's notes)."""
-
-        def lookup(u, v):
-            U, V = ca.vertcat(u), ca.vertcat(v)
-            n = U.numel()
-            k = len(self.lookups)
-            syms = tuple(ca.SX.sym(f"{name}_{c}{k}", n) for c in ("u", "v", "d", "du", "dv"))
-            self.lookups.append((name, U, V, syms))
-            u0, v0, d0, du, dv = syms
-            return d0 + du * (U - u0) + dv * (V - v0)
-
-        return lookup
+    def pointwise(self, fn, z, rows=None, index=None, lookup=None):
+        """A :class:`~sqfit.fit.pointwise.Pointwise` block of residuals
+        ``fn(z, row[, lookup])``, one per row, evaluated outside the graph;
+        ``lookup`` names the image map (given at bind time) ``fn`` looks up.
+        ``rows`` may hold declared inputs, and ``fn`` may use others."""
+        if lookup is not None:
+            self.maps.add(lookup)
+        return Pointwise(fn, z, rows, index, lookup)
 
     def map_names(self):
-        return sorted({m for m, *_ in self.lookups})
+        return sorted(self.maps)
 
     def pack(self, values):
         """The numeric parameter vector of ``values`` (every declared array)."""
@@ -134,92 +99,79 @@ class NumericInputs:
             raise KeyError(f"input {name!r} not given; given: {sorted(self.values)}") from None
         return a if shape is None or a is None else np.asarray(a, float).reshape(shape)
 
-    def map(self, name):
-        """A numeric lookup ``(u, v) -> d`` of the map ``name``."""
-        return dt_lookup(self.maps[name])
-
-
-class DenseEvaluator:
-    """Calls a CasADi function of dense outputs writing straight into numpy
-    arrays (``Function.buffer``), the same values to the bit as converting a
-    returned ``DM``, which is slower (benchmarks/bench_problems.py).  Returns one
-    array, or a tuple for several outputs.  One buffer per thread, since a
-    worker may run two fits at once on one cached problem."""
-
-    def __init__(self, f):
-        self.f = f
-        self.shapes = [f.size_out(i) for i in range(f.n_out())]
-        self._local = threading.local()
-
-    def __getstate__(self):
-        return {"f": self.f}
-
-    def __setstate__(self, state):
-        self.__init__(state["f"])
-
-    def __call__(self, *args):
-        loc = self._local
-        if not hasattr(loc, "buf"):
-            loc.buf, loc.ev = self.f.buffer()
-            loc.out = [np.zeros(shape, order="F") for shape in self.shapes]
-            for i, o in enumerate(loc.out):
-                loc.buf.set_res(i, memoryview(o.reshape(-1, order="F")))
-        keep = [np.ascontiguousarray(a, dtype=float).ravel() for a in args]
-        for i, a in enumerate(keep):
-            loc.buf.set_arg(i, memoryview(a))
-        loc.ev()
-        outs = [o.copy() for o in loc.out]
-        return outs[0] if len(outs) == 1 else tuple(outs)
+    def pointwise(self, fn, z, rows=None, index=None, lookup=None):
+        """The residuals of the pointwise block on numbers (a list)."""
+        return evaluate(fn, z, rows, index, dt_lookup(self.maps[lookup]) if lookup is not None else None)
 
 
 class LeastSquares:
     """``min_x sum_k w_k |r_k(x)|^2`` subject to bounds.
 
-    ``blocks`` maps a term name to ``(weight, [residual expressions])``;
-    ``inputs`` declares the per-image values the expressions use (a problem
-    with inputs is solved through :meth:`bind`).
+    ``blocks`` maps a term name to ``(weight, residuals)``: a list of
+    expressions, a :class:`~sqfit.fit.pointwise.Pointwise` block, or a list
+    of expressions and pointwise blocks; ``inputs`` declares the per-image
+    values they use (a problem with inputs is solved through :meth:`bind`).
     """
 
     def __init__(self, x, blocks, inputs=None):
         self.x = x
         self.inputs = inputs if inputs is not None else Inputs()
-        self.names, parts, self.slices = [], [], {}
-        start = 0
-        for name, (w, res) in blocks.items():
-            if not res or w <= 0:
-                continue
-            r = ca.vertcat(*res) * float(np.sqrt(w))
-            parts.append(r)
-            self.slices[name] = slice(start, start + r.shape[0])
-            start += r.shape[0]
-        if not parts:
+        graph, pointwise, rows = self._split(blocks)
+        if not graph and not pointwise:
             raise ValueError("a least-squares problem needs at least one residual")
-        r = ca.vertcat(*parts)
-        self.n_res = r.shape[0]
         inp = self.inputs
         p = ca.vertcat(*[s for s, _ in inp.arrays.values()]) if inp.arrays else ca.SX(0, 1)
-        lk = inp.lookups
-        # linearisation parameters, laid out (u0 all, v0 all, d0 all, du all, dv all)
-        lin = ca.vertcat(*[syms[c] for c in range(5) for *_, syms in lk]) if lk else ca.SX(0, 1)
-        self.n_lookup = sum(U.numel() for _, U, _, _ in lk)
-        self._groups = []
-        s0 = 0
-        for name, U, _, _ in lk:
-            self._groups.append((name, slice(s0, s0 + U.numel())))
-            s0 += U.numel()
-        self.fr = DenseEvaluator(ca.Function("r", [x, p, lin], [ca.densify(r)]))
+        r = ca.vertcat(*graph) if graph else ca.SX(0, 1)
+        self.fr = DenseEvaluator(ca.Function("r", [x, p], [ca.densify(r)]))
         # one Jacobian per term: CasADi picks forward or reverse mode for each
-        # block's own shape (a few coverage residuals that depend on every
-        # sample differentiate faster in reverse), about twice as fast to build
-        # as the Jacobian of the stacked residuals (benchmarks/bench_problems.py)
-        J = ca.vertcat(*[ca.jacobian(b, x) for b in parts])
-        self.fJ = DenseEvaluator(ca.Function("J", [x, p, lin], [ca.densify(J)]))
-        if lk:
-            self.fuv = DenseEvaluator(ca.Function("uv", [x, p], [ca.densify(ca.vertcat(*[U for _, U, _, _ in lk])),
-                                                                ca.densify(ca.vertcat(*[V for _, _, V, _ in lk]))]))
-        self._p = None if (inp.arrays or lk) else np.zeros(0)
+        # block's own shape, about twice as fast to build as the Jacobian of
+        # the stacked residuals (benchmarks/bench_problems.py)
+        J = ca.vertcat(*[ca.jacobian(b, x) for b in graph]) if graph else ca.SX(0, x.numel())
+        self.fJ = DenseEvaluator(ca.Function("J", [x, p], [ca.densify(J)]))
+        self._pointwise, z0, zs = [], 0, []  # zs: the distinct z, (expression, its slice)
+        for scale, pw in pointwise:
+            same = [sl for z, sl in zs if z.shape == pw.z.shape and ca.is_equal(z, pw.z)]
+            if not same:  # blocks on the same samples share their z and its Jacobian
+                same = [slice(z0, z0 + pw.z.numel())]
+                zs.append((pw.z, same[0]))
+                z0 += pw.z.numel()
+            self._pointwise.append((same[0], pw.compile(p, scale)))
+        if zs:
+            Z = ca.vertcat(*[z for z, _ in zs])
+            self.fz = DenseEvaluator(ca.Function("z", [x, p], [ca.densify(Z), ca.densify(ca.jacobian(Z, x))]))
+        self.slices = {name: np.asarray(ix, int) for name, ix in rows.items()}
+        self.n_res = int(sum(len(ix) for ix in rows.values()))
+        self._p = None if (inp.arrays or inp.maps) else np.zeros(0)
         self._maps = {}
+        self._rows = [] if self._p is None else [c.rows(self._p).ravel(order="F") for _, c in self._pointwise]
         self._last = (None, None)
+
+    @staticmethod
+    def _split(blocks):
+        """The weighted graph expressions (one column a term), the weighted
+        pointwise blocks, and each term's rows in the stacked residuals
+        (graph rows first, then the pointwise blocks in order)."""
+        graph, pointwise, rows, start = [], [], {}, 0
+        later = []
+        for name, (w, res) in blocks.items():
+            if w <= 0:
+                continue
+            items = [res] if isinstance(res, Pointwise) else list(res)
+            expr = [e for e in items if not isinstance(e, Pointwise)]
+            pws = [e for e in items if isinstance(e, Pointwise)]
+            if not expr and not pws:
+                continue
+            rows[name] = []
+            if expr:
+                graph.append(ca.vertcat(*expr) * float(np.sqrt(w)))
+                rows[name] += range(start, start + graph[-1].shape[0])
+                start += graph[-1].shape[0]
+            later += [(name, float(np.sqrt(w)), pw) for pw in pws]
+        for name, scale, pw in later:
+            rows[name] += range(start, start + len(pw))
+            start += len(pw)
+            pointwise.append((scale, pw))
+        return graph, pointwise, rows
 
     # inputs -----------------------------------------------------------------
     def bind(self, maps=None, **values):
@@ -233,31 +185,41 @@ class LeastSquares:
         new = copy.copy(self)
         new._p = self.inputs.pack(values)
         new._maps = {k: np.asarray(v, float) for k, v in maps.items()}
+        new._rows = [c.rows(new._p).ravel(order="F") for _, c in self._pointwise]
         new._last = (None, None)
         return new
 
-    def _params(self, xv):
+    def _at(self, xv):
+        """The pointwise blocks' arguments and ``z``'s Jacobian at ``xv``
+        (kept for the Jacobian that follows the residuals at the same point)."""
         if self._p is None:
             raise RuntimeError("this problem has inputs: bind() it to an image first")
-        if not self.n_lookup:
-            return self._p, np.zeros(0)
         key = np.asarray(xv, float).tobytes()
-        if self._last[0] == key:
-            return self._p, self._last[1]
-        U, V = (np.asarray(a).ravel() for a in self.fuv(xv, self._p))
-        D, Du, Dv = np.empty_like(U), np.empty_like(U), np.empty_like(U)
-        for name, s in self._groups:
-            D[s], Du[s], Dv[s] = bilinear(self._maps[name], U[s], V[s])
-        lin = np.concatenate([U, V, D, Du, Dv])
-        self._last = (key, lin)
-        return self._p, lin
+        if self._last[0] != key:
+            z, Jz = self.fz(xv, self._p)
+            z = z.ravel()
+            args = [c.arguments(z[zs], rows, self._p, self._maps) for (zs, c), rows in zip(self._pointwise, self._rows)]
+            self._last = (key, (args, Jz))
+        return self._last[1]
 
     # evaluation ---------------------------------------------------------------
     def residuals(self, xv):
-        return self.fr(xv, *self._params(xv)).ravel()
+        if self._p is None:
+            raise RuntimeError("this problem has inputs: bind() it to an image first")
+        r = self.fr(xv, self._p).ravel()
+        if not self._pointwise:
+            return r
+        args, _ = self._at(xv)
+        return np.concatenate([r] + [c.residuals(a) for (_, c), a in zip(self._pointwise, args)])
 
     def jacobian(self, xv):
-        return self.fJ(xv, *self._params(xv))
+        if self._p is None:
+            raise RuntimeError("this problem has inputs: bind() it to an image first")
+        J = self.fJ(xv, self._p)
+        if not self._pointwise:
+            return J
+        args, Jz = self._at(xv)
+        return np.vstack([J] + [c.jacobian(a, Jz[zs]) for (zs, c), a in zip(self._pointwise, args)])
 
     def terms(self, xv):
         """Sum of weighted squared residuals per term."""

@@ -25,13 +25,14 @@ interaction terms in :mod:`~sqfit.fit.terms.interaction`, priors in
 from .formulas import (COARSE_ETA, COARSE_OMEGA, SAMPLE_ETA, SAMPLE_OMEGA, contact_distance, contact_residuals,
                        coverage_residuals, floor_residuals, hoi_residuals, human_keypoints_3d,
                        interpenetration_residuals, keypoint_residuals, level_residuals, object_part_centres,
-                       pose_prior_residuals, primitive_samples, reach_residuals, scale_prior_residuals,
-                       shared_up_residuals, silhouette_residuals)
+                       outside_residual, penetration_depth, pose_prior_residuals, primitive_samples, reach_residuals, sample_projections,
+                       scale_prior_residuals, shared_up_residuals, silhouette_residuals, soft_coverage)
 from .registry import TERMS, Term, register, sum_of_squares
 from . import image, interaction, priors  # noqa: F401  (they register their terms)
 
 __all__ = ["TERMS", "Term", "register", "sum_of_squares", "COARSE_ETA", "COARSE_OMEGA", "SAMPLE_ETA",
            "SAMPLE_OMEGA", "contact_distance", "contact_residuals", "coverage_residuals", "floor_residuals",
            "hoi_residuals", "human_keypoints_3d", "interpenetration_residuals", "keypoint_residuals",
-           "level_residuals", "object_part_centres", "pose_prior_residuals", "primitive_samples",
-           "reach_residuals", "scale_prior_residuals", "shared_up_residuals", "silhouette_residuals"]
+           "level_residuals", "object_part_centres", "outside_residual", "penetration_depth", "pose_prior_residuals", "primitive_samples",
+           "reach_residuals", "sample_projections", "scale_prior_residuals", "shared_up_residuals",
+           "silhouette_residuals", "soft_coverage"]

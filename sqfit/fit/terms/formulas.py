@@ -27,7 +27,8 @@ COARSE_ETA = np.repeat(np.linspace(-0.7, 0.7, 2), 5)
 COARSE_OMEGA = np.tile(np.linspace(-np.pi, np.pi, 5, endpoint=False), 2)
 
 
-def _flat(values):
+def flat(values):
+    """The scalars of ``values`` (arrays or CasADi columns) as one flat list."""
     out = []
     for v in values:
         if is_symbolic(v):
@@ -78,52 +79,67 @@ def keypoint_residuals(points3d, K, observed, sigma):
     return res
 
 
-def silhouette_residuals(samples, K, lookup, sigma=None):
-    """Distance (pixels) outside the allowed region of each projected sample.
-
-    ``lookup(u, v)`` interpolates an outside-distance map (0 inside the
-    region): numpy or CasADi, the same formula.  With ``sigma`` each distance
-    ``d`` becomes the Geman-McClure residual ``sigma * d / sqrt(sigma^2 +
-    d^2)``: a sample a few pixels out costs as before, one far outside (where
-    the mask lost a chunk of the body) costs at most ``sigma^2`` and no longer
-    drags the model off its keypoints.
-    """
-    res = []
-    for x, y, z in samples:
-        u, v = project_xy(K, x, y, z)
-        res += _flat([lookup(u, v)])
+def outside_residual(u, v, lookup, sigma=None):
+    """The distance (pixels) outside the allowed region at pixels ``(u,
+    v)``: ``lookup(u, v)`` interpolates an outside-distance map (0 inside
+    the region), numbers or CasADi.  With ``sigma`` the distance ``d``
+    becomes the Geman-McClure residual ``sigma * d / sqrt(sigma^2 + d^2)``:
+    a sample a few pixels out costs as before, one far outside (where the
+    mask lost a chunk of the body) costs at most ``sigma^2`` and no longer
+    drags the model off its keypoints."""
+    d = lookup(u, v)
     if sigma is None:
-        return res
-    ops = ops_for(*res[:1])
-    return [sigma * d / ops.sqrt(sigma**2 + d * d) for d in res]
+        return d
+    ops = ops_for(d)
+    return sigma * d / ops.sqrt(sigma**2 + d * d)
 
 
-def coverage_residuals(contour, samples, K, tau, valid=None):
-    """Coverage, the other side of the silhouette: for each observed contour
-    point (x, y) the soft-minimum distance (pixels), ``-tau log sum
-    exp(-d / tau)``, to the projected model samples, floored at 0 (a point
-    with samples all around it is covered).  A model too small or too far
-    for its mask leaves contour points uncovered.  ``valid`` (0 or 1
-    per point) multiplies each residual: the padding of a fixed-size input."""
+def silhouette_residuals(samples, K, lookup, sigma=None):
+    """The :func:`outside_residual` of each projected sample (numbers; a
+    problem evaluates the same formula a sample at a time, see
+    :mod:`sqfit.fit.pointwise`)."""
+    us, vs = sample_projections(samples, K)
+    return list(np.ravel(outside_residual(np.asarray(us, float), np.asarray(vs, float), lookup, sigma)))
+
+
+def sample_projections(samples, K):
+    """Pixel coordinates of surface samples (a list of (x, y, z) arrays or
+    expressions): two flat lists ``(us, vs)``."""
     us, vs = [], []
     for x, y, z in samples:
         u, v = project_xy(K, x, y, z)
-        us += _flat([u])
-        vs += _flat([v])
-    symbolic = is_symbolic(*us)
-    ops = ops_for(*us[:1])
-    if symbolic:
+        us += flat([u])
+        vs += flat([v])
+    return us, vs
+
+
+def soft_coverage(U, V, px, py, tau):
+    """The coverage residual of one observed contour point ``(px, py)``: the
+    soft-minimum distance (pixels), ``-tau log sum exp(-d / tau)``, to the
+    projected model samples ``(U, V)`` (vectors of numbers or one CasADi
+    column each), floored at 0 (a point with samples all around it is
+    covered)."""
+    ops = ops_for(U, px)
+    d = ops.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
+    # the soft minimum falls below the nearest distance where many samples
+    # are near (down to -tau log n): a covered point costs 0
+    return ops.maximum(-tau * ops.log(ops.total(ops.exp(-d / tau)) + 1e-30), 0.0)
+
+
+def coverage_residuals(contour, samples, K, tau, valid=None):
+    """Coverage, the other side of the silhouette: the :func:`soft_coverage`
+    of each observed contour point (x, y) by the projected samples.  A model
+    too small or too far for its mask leaves contour points uncovered.
+    ``valid`` (0 or 1 per point) multiplies each residual: the padding of a
+    fixed-size input."""
+    us, vs = sample_projections(samples, K)
+    if is_symbolic(*us):
         import casadi as ca
 
         U, V = ca.vertcat(*us), ca.vertcat(*vs)
     else:
         U, V = np.asarray(us, float), np.asarray(vs, float)
-    res = []
-    for px, py in contour:
-        d = ops.sqrt((U - px) ** 2 + (V - py) ** 2 + 1e-6)
-        # the soft minimum falls below the nearest distance where many
-        # samples are near (down to -tau log n): a covered point costs 0
-        res.append(ops.maximum(-tau * ops.log(ops.total(ops.exp(-d / tau)) + 1e-30), 0.0))
+    res = [soft_coverage(U, V, px, py, tau) for px, py in contour]
     return res if valid is None else [r * c for r, c in zip(res, valid)]
 
 
@@ -176,26 +192,49 @@ def hoi_residuals(kp3d, centres, R_obj, expected, gate):
     return res
 
 
+def penetration_depth(point, size, eps, t, R):
+    """Depth (metres) of ``point`` (x, y, z: numbers, arrays or CasADi)
+    inside one primitive: ``max(0, |x| (F^(-e1/2) - 1))``, the distance from
+    the point out to the surface along the ray from the primitive's centre
+    (bounded by the primitive's size), from the superquadric's own implicit
+    function (no voxels, no SDF)."""
+    local = sq.world_to_local(point, t, R)
+    ops = ops_for(*local, size, t)
+    F = sq.inside_outside_local(local, size, eps)
+    r = ops.sqrt(local[0] ** 2 + local[1] ** 2 + local[2] ** 2 + TINY)
+    e1 = ops.param(eps, 0)
+    cap = ops.param(size, 0) + ops.param(size, 1) + ops.param(size, 2)
+    return ops.minimum(ops.maximum(0.0, r * (F ** (-e1 / 2.0) - 1.0)), cap)
+
+
 def interpenetration_residuals(samples, raw_other):
-    """Depth (metres) of sample points inside the primitives of the other
-    model: ``max(0, |x| (F^(-e1/2) - 1))``, the distance from the point out to
-    the surface along the ray from the primitive's centre (bounded by the
-    primitive's size), from the superquadric's own implicit function (no
-    voxels, no SDF)."""
+    """The :func:`penetration_depth` of every sample in every primitive of
+    the other model, for each sample set of ``samples`` and each primitive
+    of ``raw_other`` in turn."""
     res = []
     for xyz in samples:
+        pts = list(xyz) if is_symbolic(*xyz) else np.stack([np.asarray(c, float) for c in xyz], axis=-1)
         for size, eps, t, R in raw_other.values():
-            pts = list(xyz) if is_symbolic(*xyz) else np.stack([np.asarray(c, float) for c in xyz], axis=-1)
-            local = sq.world_to_local(pts, t, R)
-            ops = ops_for(*local, size, t)
-            F = sq.inside_outside_local(local, size, eps)
-            r = ops.sqrt(local[0] ** 2 + local[1] ** 2 + local[2] ** 2 + TINY)
-            e1 = ops.param(eps, 0)
-            # radial depth below the surface, bounded by the primitive's size
-            cap = ops.param(size, 0) + ops.param(size, 1) + ops.param(size, 2)
-            depth = ops.maximum(0.0, r * (F ** (-e1 / 2.0) - 1.0))
-            res += _flat([ops.minimum(depth, cap)])
+            res += flat([penetration_depth(pts, size, eps, t, R)])
     return res
+
+
+#: Entries of :func:`primitive_vector`: size (3), exponents (2), centre (3), rotation (9, row-major).
+PRIMITIVE_VECTOR = 17
+
+
+def primitive_vector(size, eps, t, R):
+    """A posed primitive as a flat list of :data:`PRIMITIVE_VECTOR` entries
+    (numbers or CasADi scalars)."""
+    ops = ops_for(size, eps, t, R)
+    return ([ops.param(size, i) for i in range(3)] + [ops.param(eps, i) for i in range(2)]
+            + [ops.param(t, i) for i in range(3)] + [ops.entry(R, i, j) for i in range(3) for j in range(3)])
+
+
+def primitive_from_vector(v):
+    """``(size, eps, t, R)`` of a :func:`primitive_vector` ``v``."""
+    ops = ops_for(v)
+    return v[0:3], v[3:5], v[5:8], ops.matrix3([v[8 + k] for k in range(9)])
 
 
 def contact_distance(points, raw, tau):

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..pointwise import concat
 from . import formulas as f
 from .registry import register
 
@@ -41,47 +42,64 @@ def object_keypoints(ctx, inputs):
     return _keypoints(ctx.object.part_centres, inputs, "object_keypoints", 1.0)
 
 
+def outside(inputs, us, vs, name, sigma=None, samples=None):
+    """The :func:`~.formulas.outside_residual` of the pixels ``(us, vs)``
+    (lists: projected samples) on the map ``name`` (only the indices
+    ``samples`` when given): one pointwise block, a sample a row (a list of
+    numbers with numeric inputs)."""
+    m = len(us)
+    sel = np.arange(m) if samples is None else np.asarray(samples)
+    return inputs.pointwise(lambda z, row, lookup: f.outside_residual(z[0], z[1], lookup, sigma), list(us) + list(vs),
+                            index=np.column_stack([sel, m + sel]), lookup=name)
+
+
+def _outside(posed, inputs, name, sigma=None, samples=None):
+    return outside(inputs, *posed.projections(camera(inputs)[0]), name, sigma, samples)
+
+
 @register("human_silhouette")
 def human_silhouette(ctx, inputs):
     """Human samples outside the human and object masks (pixels, robust)."""
-    K, _ = camera(inputs)
-    return f.silhouette_residuals(ctx.human.samples, K, inputs.map("allowed"), ctx.options.weights.silhouette_sigma_px)
+    return _outside(ctx.human, inputs, "allowed", ctx.options.weights.silhouette_sigma_px)
 
 
 @register("object_silhouette")
 def object_silhouette(ctx, inputs):
     """Object samples outside the object and human masks (pixels)."""
-    K, _ = camera(inputs)
-    return f.silhouette_residuals(ctx.object.samples, K, inputs.map("allowed"))
+    return _outside(ctx.object, inputs, "allowed")
 
 
-def _coverage(samples, inputs, name, n, tau):
+def _coverage(posed, inputs, name, n, tau):
     K, px = camera(inputs)
     pts, valid = inputs.array(name, (n, 2)), inputs.array(f"{name}_valid", (n,))
-    return [r * px for r in f.coverage_residuals(pts, samples, K, tau, valid=valid)]
+    us, vs = posed.projections(K)
+    m = len(us)
+
+    def one(z, row):  # a contour point (x, y, valid) against all the samples
+        return f.soft_coverage(z[:m], z[m:], row[0], row[1], tau) * row[2] * px
+
+    return inputs.pointwise(one, us + vs, np.column_stack([pts, valid]))
 
 
 @register("human_coverage")
 def human_coverage(ctx, inputs):
     """Human-mask contour points the model leaves uncovered (pixels)."""
-    return _coverage(ctx.human.samples, inputs, "human_contour", ctx.options.contour_points_human, ctx.options.coverage_tau_px)
+    return _coverage(ctx.human, inputs, "human_contour", ctx.options.contour_points_human, ctx.options.coverage_tau_px)
 
 
 @register("object_coverage")
 def object_coverage(ctx, inputs):
     """Object-mask contour points the model leaves uncovered (pixels)."""
-    return _coverage(ctx.object.samples, inputs, "object_contour", ctx.options.contour_points_object, ctx.options.coverage_tau_px)
+    return _coverage(ctx.object, inputs, "object_contour", ctx.options.contour_points_object, ctx.options.coverage_tau_px)
 
 
 @register("parts")
 def parts(ctx, inputs):
     """Each part's samples outside its own labelled region (pixels; a part
-    the labels do not show has a zero map)."""
-    K, _ = camera(inputs)
-    out = []
-    for i in range(len(ctx.template.parts)):
-        out += f.silhouette_residuals([ctx.object.samples[i]], K, inputs.map(f"part{i}"))
-    return out
+    the labels do not show has a zero map): a pointwise block a part."""
+    n = len(f.SAMPLE_ETA)  # samples per primitive, a part's in its primitive's place
+    return concat(*(_outside(ctx.object, inputs, f"part{i}", samples=np.arange(i * n, (i + 1) * n))
+                    for i in range(len(ctx.template.parts))))
 
 
 # the search's pixel counts, as fractions of the object mask's area --------------

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..pointwise import concat
 from . import formulas as f
 from .registry import register
 
@@ -47,8 +48,23 @@ def near(ctx, inputs):
     return f.reach_residuals(d, near_radius(o, ctx.stats), o.reach_scale_m)
 
 
+def _penetration(inputs, samples, raw):
+    """Each point of ``samples`` against each primitive of ``raw``: one
+    pointwise block, a row each pair, on the points' and primitives' entries."""
+    points = [p for xyz in samples for p in zip(*(f.flat([c]) for c in xyz))]
+    prims = [f.primitive_vector(*prim) for prim in raw.values()]
+    n3, k = 3 * len(points), f.PRIMITIVE_VECTOR
+    index = [[3 * i, 3 * i + 1, 3 * i + 2, *range(n3 + k * j, n3 + k * (j + 1))]
+             for i in range(len(points)) for j in range(len(prims))]
+
+    def one(z, row):
+        return f.penetration_depth([z[0], z[1], z[2]], *f.primitive_from_vector(z[3:]))
+
+    return inputs.pointwise(one, [c for p in points for c in p] + [e for v in prims for e in v], index=index)
+
+
 @register("interpenetration")
 def interpenetration(ctx, inputs):
     """Depth (metres) of each model's samples inside the other."""
-    return (f.interpenetration_residuals(ctx.object.coarse_samples, ctx.human.raw)
-            + f.interpenetration_residuals(ctx.human.coarse_samples, ctx.object.raw))
+    return concat(_penetration(inputs, ctx.object.coarse_samples, ctx.human.raw),
+                  _penetration(inputs, ctx.human.coarse_samples, ctx.object.raw))
