@@ -277,8 +277,8 @@ class ProblemCache:
 
 
 #: The process-wide cache of built stage problems (:mod:`sqfit.fit.pipeline`).
-#: A built problem holds its compiled functions, about 60 MB for a joint
-#: stage: eight of them (the human's three stages and the joint stages of
-#: the last few categories; a batch meets the categories one after another)
-#: keep a worker well under 1 GB, where all 18 categories took 1.4 GB.
-PROBLEMS = ProblemCache(maxsize=8)
+#: A built problem holds its compiled functions, a few MB for a joint stage:
+#: 24 of them hold the human's three stages and the joint stage of every
+#: category, and a process that fitted all 18 categories peaked at 377 MB
+#: (benchmarks/bench_memory.py, in docs/benchmarks.md).
+PROBLEMS = ProblemCache(maxsize=24)
