@@ -55,7 +55,9 @@ def test_gt_primitives_are_in_the_camera_frame():
 
 
 def test_interactions_touch_or_keep_their_distance():
-    reach = [make_scene(c, i, 31, 64) for c in ("refrigerator", "drawer", "microwave") for i in range(3)]
+    reach = [s for s in (make_scene(c, i, 31, 64) for c in ("refrigerator", "drawer", "microwave") for i in range(4))
+             if s.gt["scene"]["interaction"] == "reach"]  # not the people standing apart
+    assert len(reach) >= 6
     d = [s.gt["scene"]["hand_to_handle_m"] for s in reach]
     assert np.median(d) < 0.05  # inverse kinematics puts the hand on the handle
     for i in range(3):

@@ -354,7 +354,10 @@ def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
         return ph2, _shifted(po2, 3.0)
 
     monkeypatch.setattr(pipeline, "_joint", astray)
-    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    # without the contact decision: on this scene it misses the right hand's
+    # contact (probability 0.29) and the search then explains only 0.31 of
+    # the mask, and this test is about keeping a search that explains it
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, contact_gating=False)
     assert r.success, r.message
     assert "the search's solution kept" in r.stages["object"]["mask_guard"]
     assert r.stages["object"]["mask_iou"] >= 0.5

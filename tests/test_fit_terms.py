@@ -482,3 +482,38 @@ def test_problem_cache_keeps_the_most_recently_used():
     cache.get("a", build("a"))
     cache.get("b", build("b"))
     assert built == ["a", "b", "c", "b"] and (cache.hits, cache.misses) == (2, 4)
+
+
+def test_part_prior_recovers_the_regressor_state_alone():
+    """The part prior alone, on a laptop's lid and a drawer's slide started
+    a tenth of the range from a joint limit, brings each leaf to the state
+    the estimate gives (fractions of the range), in joint units; its
+    residual is the fraction's error over the spread, numbers or CasADi."""
+    from sqfit.fit.context import ObjectPose, TermContext
+    from sqfit.fit.problem import NumericInputs
+    from sqfit.fit.terms import TERMS
+
+    for category, fraction in (("laptop", 0.3), ("drawer", 0.8)):
+        t = sqfit.load_template(category)
+        P = t.parameters()
+        leaves = [p.name for p in t.leaves]
+        for name in leaves:
+            a, b = t.part(name).joint.limits
+            P.set(f"{name}.q", a + 0.1 * (b - a))
+        for p in list(P):
+            P.set(p.name, vary=p.name.endswith(".q"))
+        est = np.array([[fraction, 0.1]] * len(leaves))
+        x = ca.SX.sym("x", len(P.vector()))
+        inputs = Inputs()
+        ctx = TermContext(_O, t, object=ObjectPose(t, P.values(x)))
+        prob = LeastSquares(x, {"part_prior": (1.0, TERMS["part_prior"](ctx, inputs))}, inputs).bind(
+            regressor_parts=est)
+        lo, hi = P.bounds()
+        xv, info = prob.solve(P.vector(), lo, hi, 50)
+        Q = P.updated(xv)
+        for name in leaves:
+            a, b = t.part(name).joint.limits
+            assert Q[f"{name}.q"].value == pytest.approx(a + fraction * (b - a), abs=1e-6 * (b - a))
+        start = TERMS["part_prior"](TermContext(_O, t, object=ObjectPose(t, P.values())),
+                                    NumericInputs({"regressor_parts": est}))
+        assert np.allclose(start, (0.1 - fraction) / 0.1)

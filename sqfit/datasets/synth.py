@@ -226,6 +226,70 @@ def _hold_pose(obj, po, rng):
     return P, {"interaction": "hold", "hand_to_object_m": dist}
 
 
+#: The share of scenes of a contact category whose person does not touch the
+#: object (standing by, turned away, passing by), and the share of cameras
+#: below or above the usual elevations.
+NONCONTACT_FRACTION = 0.3
+ODD_CAMERA_FRACTION = 0.2
+#: A hand whose surface comes this close (metres) to the object's surface
+#: is in contact in the ground truth.
+CONTACT_GT_M = 0.05
+
+
+def _horizontal_radius(posed, centre):
+    pts = _points(posed)
+    return float(np.max(np.linalg.norm((pts - centre)[:, [0, 2]], axis=1)))
+
+
+def _apart_pose(obj_posed, obj, rng):
+    """A person who does not touch the object: standing by it, turned away
+    from it, or passing by, clear of it by 0.3 to 1.5 m."""
+    h = _human()
+    c = obj_posed.primitives[obj.root.name].translation
+    kind = ("stand_by", "turned_away", "pass_by")[rng.integers(3)]
+    clear = _horizontal_radius(obj_posed, c) + 0.25
+    d = clear + (rng.uniform(0.3, 1.0) if kind != "pass_by" else rng.uniform(0.8, 1.5))
+    az = rng.uniform(-math.pi, math.pi)
+    out = np.array([math.sin(az), 0.0, math.cos(az)])
+    pos = c + d * out
+    P = _base_human(rng)
+    if kind == "stand_by":
+        yaw = rng.uniform(-math.pi, math.pi)
+    elif kind == "turned_away":
+        yaw = _yaw_facing(out) + rng.normal(0, 15 * RAD)
+    else:  # walking past: facing along the tangent, mid-stride
+        yaw = _yaw_facing(np.cross([0.0, 1.0, 0.0], out)) + rng.normal(0, 10 * RAD)
+        stride = rng.uniform(15, 30)
+        _set(P, "left_thigh.rx", -stride)
+        _set(P, "right_thigh.rx", stride)
+        _set(P, "left_shin.rx", rng.uniform(5, 25))
+        _set(P, "right_shin.rx", rng.uniform(5, 25))
+    _place(P, yaw, (pos[0], 1.0, pos[2]))
+    _to_floor(h, P)
+    return P, {"interaction": "apart", "apart": kind}
+
+
+def _dense_surface(posed, names=None):
+    from ..geometry import superquadric as sq
+
+    return np.vstack([sq.mesh_arrays(p.size, p.eps, p.translation, p.matrix, 24, 48)[0]
+                      for n, p in posed.primitives.items() if names is None or n in names])
+
+
+def hand_contact(human_posed, object_posed, threshold=CONTACT_GT_M):
+    """Per-hand contact of posed models: ``{"left": bool, "right": bool,
+    "left_m": d, "right_m": d}``, ``d`` the smallest distance (metres)
+    between the hand's surface and the object's (dense surface samples)."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(_dense_surface(object_posed))
+    out = {}
+    for side in ("left", "right"):
+        d = float(tree.query(_dense_surface(human_posed, {f"{side}_hand"}))[0].min())
+        out[side], out[f"{side}_m"] = bool(d <= threshold), d
+    return out
+
+
 # --------------------------------------------------------------------------
 def jittered_template(name, rng, eps_jitter=0.15):
     """The category's template with each part's shape exponents scaled by a
@@ -268,11 +332,19 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
     if category not in CATEGORIES:
         raise ValueError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
     rng = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index)])
+    # the scene's kind and its camera's band, on a stream of their own so
+    # that the other scenes are drawn as before
+    side = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index), 7])
+    apart, odd_camera = side.random() < NONCONTACT_FRACTION, side.random() < ODD_CAMERA_FRACTION
     h = _human()
     obj = jittered_template(category, rng)
     po = _object_world(obj, rng)
     kind = obj.interaction
-    if kind == "hold":
+    if apart and kind != "watch":
+        if obj.data.get("support_height") is None:  # not held: it rests on the floor
+            _place(po, rng.uniform(-math.pi, math.pi), (0.0, float(np.abs(obj.root.matrix @ obj.root.size)[1]), 0.0))
+        ph, info = _apart_pose(obj.pose(po), obj, rng)
+    elif kind == "hold":
         ph, info = _hold_pose(obj, po, rng)
     else:
         posed = obj.pose(po)
@@ -304,6 +376,8 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
     for attempt in range(12):
         az = rng.uniform(-math.pi, math.pi)
         el = rng.uniform(-10, 40) * RAD
+        if odd_camera:  # a low (-25..-10 deg) or a high (40..65 deg) camera
+            el = (rng.uniform(-25, -10) if side.random() < 0.5 else rng.uniform(40, 65)) * RAD
         dist = radius / math.sin(fov / 2) * rng.uniform(0.75, 1.05)
         for _ in range(8):
             eye = centre + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
@@ -322,6 +396,7 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
     ph_c, po_c, mh, mo, az, el, dist, vis_h, vis_o = chosen
+    info["contact"] = hand_contact(mh, mo)
     view = dict(azimuth_deg=math.degrees(az), elevation_deg=math.degrees(el), distance_m=float(dist),
                 visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
     return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
@@ -368,6 +443,7 @@ def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info):
                    "rotation": quaternion_from_matrix(R_obj).tolist(),
                    "translation": [po[f"t{a}"].value for a in "xyz"],
                    "joint_types": {p.name: p.joint.type for p in obj.leaves}},
+        "contact": info.get("contact"),
         "camera": cam.to_dict(),
         "iuv_index": {"background": 0, "human": {n: i + 1 for i, n in enumerate(h.part_names)},
                       "object": {n: i + 1 + n_h for i, n in enumerate(obj.part_names)}},

@@ -203,7 +203,44 @@ def mask_iou(a, b):
 
 METRICS = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
            "rotation_error_deg", "flip", "part_state_error", "translation_error_cm", "human_translation_error_cm",
-           "human_mask_iou", "object_mask_iou")
+           "human_mask_iou", "object_mask_iou", "contact_accuracy", "hands_clear")
+#: Metrics summarised by their mean in every summary (rates and shares).
+RATES = ("flip", "contact_accuracy", "hands_clear")
+
+
+#: A fitted hand farther than this (metres) from the fitted object is clear of it.
+HAND_CLEAR_M = 0.10
+
+
+def hand_gap_m(human_records, object_records, n=2000):
+    """The smallest distance (metres) between the hands' surfaces and the
+    object's (``n`` area-uniform samples of the hands, the object's dense
+    Chamfer samples)."""
+    hands = [r for r in human_records if r.get("name") in ("left_hand", "right_hand")]
+    if not hands:
+        raise ValueError("the human records have no left_hand or right_hand primitive")
+    return float(cKDTree(surface_points(object_records)[1]).query(sample_model(hands, n)[0])[0].min())
+
+
+def contact_scores(pred, gt):
+    """``(contact_accuracy, hands_clear)`` of one fit: the share of the two
+    hands whose contact probability (above 0.5 or not; 0.5 counts half)
+    agrees with the ground truth, and, in a scene where neither hand
+    touches, whether the fitted hands stay :data:`HAND_CLEAR_M` from the
+    fitted object (None elsewhere, or without the data)."""
+    truth = gt.get("contact")
+    probs = ((pred.get("stages") or {}).get("object") or {}).get("contact")
+    if not truth:
+        return None, None
+    acc = None
+    if probs:
+        acc = float(np.mean([0.5 if probs[s] == 0.5 else float((probs[s] > 0.5) == truth[s])
+                             for s in ("left", "right")]))
+    clear = None
+    ph, po = (pred.get("human") or {}).get("primitives"), (pred.get("object") or {}).get("primitives")
+    if not (truth["left"] or truth["right"]) and ph and po:
+        clear = bool(hand_gap_m(ph, po) > HAND_CLEAR_M)
+    return acc, clear
 
 
 def evaluate_sample(pred, gt, n=CHAMFER_POINTS, seed=0):
@@ -234,6 +271,7 @@ def evaluate_sample(pred, gt, n=CHAMFER_POINTS, seed=0):
         errs = part_state_errors(po.get("part_states", {}), go.get("part_states", {}), go.get("joint_types", {}))
         row["part_state_errors"] = errs
         row["part_state_error"] = float(np.mean(list(errs.values()))) if errs else None
+    row["contact_accuracy"], row["hands_clear"] = contact_scores(pred, gt)
     if ph.get("primitives") and po.get("primitives"):
         al = aligned_chamfer_cm({"human": ph["primitives"], "object": po["primitives"]},
                                 {"human": gh["primitives"], "object": go["primitives"]}, scale, n, seed)
@@ -256,8 +294,8 @@ def summarise(rows):
         out = {"n": len(rs)}
         for m in METRICS:
             v = [float(r[m]) for r in rs if r.get(m) is not None]
-            # a flip is a yes/no: its summary is always the rate
-            out[m] = (float(np.mean(v)) if m == "flip" else float(fn(v))) if v else None
+            # a flip is a yes/no: its summary is always the rate (so for the other rates)
+            out[m] = (float(np.mean(v)) if m in RATES else float(fn(v))) if v else None
         return out
 
     per = {c: agg([r for r in rows if r["category"] == c], np.mean) for c in cats}
@@ -272,7 +310,8 @@ _HEAD = {"human_chamfer_cm": "human CD", "object_chamfer_cm": "object CD",
          "human_chamfer_aligned_cm": "human CD (aligned)", "object_chamfer_aligned_cm": "object CD (aligned)",
          "rotation_error_deg": "rot. err (deg)", "flip": "flip rate", "part_state_error": "part err",
          "translation_error_cm": "obj. transl. (cm)", "human_translation_error_cm": "human transl. (cm)",
-         "human_mask_iou": "human mask IoU", "object_mask_iou": "object mask IoU"}
+         "human_mask_iou": "human mask IoU", "object_mask_iou": "object mask IoU",
+         "contact_accuracy": "contact acc.", "hands_clear": "hands clear (no contact)"}
 
 
 def format_table(summary, fmt="md", metrics=METRICS):

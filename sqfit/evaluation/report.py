@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 COMPARE = ("human_chamfer_cm", "object_chamfer_cm", "human_chamfer_aligned_cm", "object_chamfer_aligned_cm",
            "rotation_error_deg", "flip", "part_state_error", "translation_error_cm", "human_mask_iou",
-           "object_mask_iou")
+           "object_mask_iou", "contact_accuracy", "hands_clear")
 
 
 def read_results(folder) -> list:
@@ -58,7 +58,7 @@ def read_results(folder) -> list:
 
 
 CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes and SCORES
-SCORES = "3"  # the version of what a row holds: change it when the scoring changes
+SCORES = "4"  # the version of what a row holds: change it when the scoring changes
 
 
 def _score(task):

@@ -174,5 +174,12 @@ class TermContext:
 
     @cached_property
     def wrist_distance(self):
-        """Soft-minimum distance (metres) of the wrists to the object's surface."""
+        """Soft-minimum distance (metres) of the nearer wrist to the object's
+        surface (the contact terms without ``contact_gating``)."""
         return terms.contact_distance(self.human.wrists, self.object.raw, self.options.contact_tau_m)
+
+    @cached_property
+    def wrist_distances(self):
+        """Soft-minimum distance (metres) of each wrist (left, right) to the
+        object's surface."""
+        return [terms.contact_distance([w], self.object.raw, self.options.contact_tau_m) for w in self.human.wrists]

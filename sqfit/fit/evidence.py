@@ -27,6 +27,8 @@ class StageEvidence:
     fixed: dict = field(default_factory=dict)  # input name -> Parameters whose fixed values it holds
     part_labels: np.ndarray | None = None
     human: object = None  # the fitted human's Parameters (the floor)
+    regression: object = None  # the regressor's Regression (the part prior)
+    template: object = None  # the object's template (the part prior)
 
     def allowed(self):
         """Where a model sample may project: the human or the object mask."""
@@ -70,6 +72,23 @@ def _floor_local(ev):
     return {"floor_local": R.T @ (p0 - np.array([ev.human[f"t{a}"].value for a in "xyz"]))}
 
 
+def part_estimates(template, regression, options):
+    """The regressor's leaf states as rows ``(fraction of the range,
+    spread)``, the spread floored at ``options.part_prior_min_spread``."""
+    from ..regressor.targets import part_fraction
+
+    spread = regression.spread.get("parts", {})
+    return np.array([[part_fraction(template, p.name, regression.part_states[p.name]),
+                      max(float(spread.get(p.name, 1.0)), options.part_prior_min_spread)] for p in template.leaves],
+                    float).reshape(-1, 2)
+
+
+def _contact_gates(ev):
+    from .contact import contact_probabilities, gate_values
+
+    return gate_values(contact_probabilities(ev.obs, ev.options))
+
+
 def _object_keypoints(ev):
     return {"object_keypoints": ev.obs.object_keypoints,
             "object_keypoints_sigma": [ev.options.weights.keypoint_sigma_px * ev.obs.scale]}
@@ -84,6 +103,8 @@ _PROVIDERS = {
     "object_contour": lambda ev: contour_values(contour(ev.obs, ev.options, "object"), "object_contour",
                                                 ev.options.contour_points_object),
     "floor_local": _floor_local,
+    "contact_p": lambda ev: {"contact_p": _contact_gates(ev)},
+    "regressor_parts": lambda ev: {"regressor_parts": part_estimates(ev.template, ev.regression, ev.options)},
 }
 _ALIASES = {"px": "K", "keypoints_sigma": "keypoints", "object_keypoints_sigma": "object_keypoints",
             "human_contour_valid": "human_contour", "object_contour_valid": "object_contour"}
@@ -120,7 +141,7 @@ def maps(names, ev):
     return out
 
 
-def conditions(obs, options, template, human_fitted, part_labels=None):
+def conditions(obs, options, template, human_fitted, part_labels=None, regression=None):
     """``holds(name) -> bool`` for the table's conditions on this image
     (each computed when asked)."""
     stats = hoi_statistics().get(template.name) if template is not None else None
@@ -140,5 +161,6 @@ def conditions(obs, options, template, human_fitted, part_labels=None):
         "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
         "joint_stage": lambda: options.joint_stage,
         "object_optimised": lambda: flags.optimise_object,
+        "regression": lambda: regression is not None and template is not None and bool(template.leaves),
     }
     return lambda name: bool(tests[name]())

@@ -60,14 +60,15 @@ def fit_joint(h, ph, t, po, obs, options, search):
         import cv2
 
         labels = cv2.resize(labels.astype(np.int32), obs.image.shape[1::-1], interpolation=cv2.INTER_NEAREST)
-    holds = conditions(obs, options, t, ph is not None, labels)
+    regression = getattr(search, "regression", None)
+    holds = conditions(obs, options, t, ph is not None, labels, regression)
     uses = recipes.active_terms(stage, holds, options.weights)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
     if not options.flags.rigid:
         obj_free |= {f"{p.name}.q" for p in t.leaves}
     Qo = free_params(po, obj_free)
     Qh = free_params(ph, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"}) if ph is not None else None
-    ev = evidence.StageEvidence(obs, options, stage, part_labels=labels, human=ph)
+    ev = evidence.StageEvidence(obs, options, stage, part_labels=labels, human=ph, regression=regression, template=t)
     prob = joint_problem(h, Qh, t, Qo, uses, ev, hoi_statistics().get(t.name))
     lo_h, hi_h = near_root_bounds(Qh, options) if Qh is not None else ([], [])
     lo, hi = np.r_[Qo.bounds()[0], lo_h], np.r_[Qo.bounds()[1], hi_h]

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..geometry.camera import Camera
 from ..geometry.view import view_rotation
-from . import recipes
+from . import evidence, recipes
+from .contact import contact_probabilities, gate_values
 from .context import HumanPose
 from .evidence import conditions
 from .failures import check_depth
@@ -44,19 +45,25 @@ def search_view(obs, max_px):
                    parts=parts, camera=Camera(K, w, h))
 
 
-def make_search(t, obs, options, ph):
+def make_search(t, obs, options, ph, regression=None):
     """The object search of stage object_search on this image."""
     stage = recipes.stage("object_search")
     given = obs.parts if (obs.parts and options.flags.parts) else None
     labels = part_label_map(t, given) if given else None
-    holds = conditions(obs, options, t, ph is not None, labels)
+    holds = conditions(obs, options, t, ph is not None, labels, regression)
     uses = recipes.active_terms(stage, holds, options.weights)
     human = None
     if ph is not None:
         floor = floor_from_human(ph)[0] if any(u.term == "floor" for u in uses) else None
         human = HumanPose(human_template(), ph.values(), floor_point=floor)
-    return ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), options, uses, human,
-                        hoi_statistics().get(t.name), labels)
+    search = ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), options, uses, human,
+                          hoi_statistics().get(t.name), labels)
+    search.regression = regression
+    search.contact = contact_probabilities(obs, options)
+    search.inputs.values["contact_p"] = gate_values(search.contact)
+    if regression is not None:
+        search.inputs.values["regressor_parts"] = evidence.part_estimates(t, regression, options)
+    return search
 
 
 def hypotheses(search, options, regression=None):
@@ -161,7 +168,7 @@ def fit_object(t, obs, options, ph=None):
     t0 = time.perf_counter()
     regression = regression_of(t, obs, options)
     obs = search_view(obs, options.search_max_px)
-    search = make_search(t, obs, options, ph)
+    search = make_search(t, obs, options, ph, regression)
     if not options.flags.optimise_object:
         best_v, best_z = placed(search, regression)
         return _finish(search, best_v, best_z, options, t0, 1, regression)

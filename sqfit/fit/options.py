@@ -34,12 +34,14 @@ class Weights:
     search_front: float = 0.2  # the object's front against the category's direction from the person
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
+    search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
     # the joint stage
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 0.05  # object mask contour points away from the model, per pixel at 256 px
     parts: float = 0.05  # part samples outside their labelled region, per pixel at 256 px
     object_keypoints: float = 1.0  # variant obj_kp only: object part centres to 2D points
     scale_prior: float = 40.0  # (log scale)^2 toward the template's size
+    part_prior: float = 2.0  # leaves toward the regressor's states, per (regressor spread)^2
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
     contact: float = 45.0  # contact categories: a wrist on the object (normalised Geman-McClure)^2
@@ -86,6 +88,7 @@ class FitOptions:
     regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
     regressor_model: str = ""  # a model file of sqfit train-regressor ("" = the shipped model)
     regressor_mass: float = 0.9  # the search tries the regressor's most probable yaws until they hold this mass ...
+    part_prior_min_spread: float = 0.05  # floor of the regressor's part-state spread (fraction of the range)
     regressor_min_yaws: int = 4  # ... and at least this many
     joint_stage: bool = True  # refine human and object together after the object search
     # the search's initial steps per parameter group: rotation vector, image-plane
@@ -109,6 +112,9 @@ class FitOptions:
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean
+    contact_gating: bool = True  # the contact probabilities weight contact, reach, HOI and front per hand
+    contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
+    contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
     coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances

@@ -37,6 +37,8 @@ def run(obs, options, category, id=None):
         if runs("object_search", ph is not None):
             po, info, search = fit_object(t, obs, options, ph)
             result.stages["object"] = info
+            if search.contact is not None:
+                result.stages["object"]["contact"] = search.contact
             result.terms["object/search_loss"] = info["loss"]
             candidates = [po]
             if runs("joint", ph is not None):

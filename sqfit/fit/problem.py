@@ -229,6 +229,10 @@ class LeastSquares:
     def solve(self, x0, lo, hi, max_nfev=60):
         """Returns ``(x, info)``; never raises for a numerical failure."""
         t = time.perf_counter()
+        # a start on a bound stalls the trust region's step in that variable
+        # (its scaling shrinks steps by the square root of the distance to the
+        # bound): a leaf the search left at its limit stays there, which the
+        # development log found better for part states than freeing it
         x0 = np.clip(np.asarray(x0, float), lo + 1e-9, hi - 1e-9)
         try:
             res = least_squares(self.residuals, x0, jac=self.jacobian, bounds=(lo, hi), method="trf",

@@ -112,6 +112,7 @@ CONDITIONS = {
     "joint_stage": "FitOptions.joint_stage",
     "object_mask": "an object mask was given",
     "object_optimised": "the variant optimises the object (all but regressor_only)",
+    "regression": "the fit uses the regressor and the object has moving parts",
 }
 
 #: What a stage starts from.
@@ -146,6 +147,7 @@ STAGES = (
         Use("search_coverage", "search_coverage"),
         Use("search_parts", "search_parts"),
         Use("scale_prior", "search_scale_prior"),
+        Use("part_prior", "search_part_prior", when=("regression",)),
         Use("front", "search_front", when=("human", "hoi")),
         Use("floor", "search_floor", when=("human", "stands_on_floor")),
         Use("contact", "search_contact", when=("human", "hoi", "contact_category")),
@@ -157,6 +159,7 @@ STAGES = (
         Use("object_coverage", "object_coverage", when=("object_contour",)),
         Use("parts", "parts", when=("part_labels",)),
         Use("scale_prior", "scale_prior"),
+        Use("part_prior", "part_prior", when=("regression",)),
         Use("object_level", "level_camera", when=("stands_on_floor",)),
         Use("human_level", "level_camera", when=("human",)),
         Use("shared_up", "shared_up", when=("human", "stands_on_floor")),

@@ -108,6 +108,13 @@ class FitResult:
 
         return Regression.from_dict(d)
 
+    @property
+    def contact(self):
+        """The probability that each hand touches the object, ``{"left": p,
+        "right": p, "gaps": {...}}`` (:mod:`sqfit.fit.contact`; 0.5 for a
+        wrist not detected), or None when the object stage did not run."""
+        return self.stages.get("object", {}).get("contact")
+
     def to_dict(self) -> dict:
         """The gt.json keys (category, human.primitives, object.primitives,
         object.part_states, object.rotation) plus id, variant, success,

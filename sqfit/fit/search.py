@@ -159,6 +159,8 @@ class ObjectSearch:
                                      "object_area": max(int(self.obj.sum()), 1), "part_labels": part_labels})
         self._part_index = np.arange(len(template.parts))
         self.evals = 0
+        self.regression = None  # the regressor's estimate, when the fit uses it
+        self.contact = None  # the contact probabilities (sqfit.fit.contact)
 
     @property
     def part_labels(self):

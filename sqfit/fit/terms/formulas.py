@@ -148,6 +148,13 @@ def pose_prior_residuals(values, names, mean, std):
     return [(values[n] - m) / s for n, m, s in zip(names, mean, std)]
 
 
+def part_prior_residuals(states, limits, estimates):
+    """Each leaf's state toward an estimate: ``((q - lo) / (hi - lo) - u) /
+    s`` for the state ``q``, its joint limits ``(lo, hi)`` and the estimate
+    ``(u, s)``, a fraction of the range and its spread."""
+    return [((q - lo) / (hi - lo) - u) / s for q, (lo, hi), (u, s) in zip(states, limits, estimates)]
+
+
 def scale_prior_residuals(log_scales):
     """Log scale factors toward 1 (the template's real-world size)."""
     return list(log_scales)
@@ -266,6 +273,13 @@ def contact_residuals(d, sigma):
     bounded by 1 for a scene where nobody touches it."""
     ops = ops_for(d)
     return [d / ops.sqrt(sigma**2 + d**2)]
+
+
+def gated_residuals(residuals, gate):
+    """``sqrt(gate) * r`` for each residual: a term at the weight of a
+    probability (numbers or CasADi)."""
+    ops = ops_for(gate, *residuals)
+    return [ops.sqrt(gate) * r for r in residuals]
 
 
 def reach_residuals(d, reach, scale):

@@ -10,26 +10,45 @@ from . import formulas as f
 from .registry import register
 
 
+def contact_gates(inputs):
+    """The contact probabilities (left hand, right hand, either) of the
+    input ``contact_p`` (:mod:`sqfit.fit.contact`)."""
+    return inputs.array("contact_p", (3,))
+
+
+def _per_hand(ctx, inputs, formula):
+    """``formula(d)`` of each wrist's distance at that hand's contact
+    probability; without ``contact_gating``, of the nearer wrist's alone."""
+    if not ctx.options.contact_gating:
+        return formula(ctx.wrist_distance)
+    p = contact_gates(inputs)
+    return [r for k, d in enumerate(ctx.wrist_distances) for r in f.gated_residuals(formula(d), p[k])]
+
+
 @register("hoi")
 def hoi(ctx, inputs):
     """The paper's HOI term: keypoint-to-part-centre directions against the
-    category's expected ones (pairs close in the training statistics)."""
+    category's expected ones (pairs close in the training statistics), at
+    the probability that either hand touches the object."""
     stats = ctx.stats
     gate = (np.asarray(stats["distance"]) < stats["gate_m"]).astype(float)
-    return f.hoi_residuals(ctx.human.keypoints, ctx.object.part_centres, ctx.object.R, stats["direction"], gate)
+    res = f.hoi_residuals(ctx.human.keypoints, ctx.object.part_centres, ctx.object.R, stats["direction"], gate)
+    return f.gated_residuals(res, contact_gates(inputs)[2]) if ctx.options.contact_gating else res
 
 
 @register("contact")
 def contact(ctx, inputs):
-    """A wrist on the object's surface (normalised Geman-McClure, in [0, 1))."""
-    return f.contact_residuals(ctx.wrist_distance, ctx.options.contact_sigma_m)
+    """Each wrist on the object's surface (normalised Geman-McClure, in
+    [0, 1)), at that hand's contact probability."""
+    return _per_hand(ctx, inputs, lambda d: f.contact_residuals(d, ctx.options.contact_sigma_m))
 
 
 @register("reach")
 def reach(ctx, inputs):
-    """The object within reach of a wrist, unbounded beyond."""
+    """The object within reach of each wrist, unbounded beyond, at that
+    hand's contact probability."""
     o = ctx.options
-    return f.reach_residuals(ctx.wrist_distance, o.reach_m, o.reach_scale_m)
+    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m))
 
 
 def near_radius(options, stats):

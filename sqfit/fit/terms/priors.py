@@ -32,6 +32,17 @@ def scale_prior(ctx, inputs):
     return f.scale_prior_residuals(list(ctx.object.log_scale))
 
 
+@register("part_prior")
+def part_prior(ctx, inputs):
+    """The leaves' states toward the regressor's (fractions of their ranges,
+    over the regressor's spread: the input ``regressor_parts``, a row
+    ``(fraction, spread)`` a leaf)."""
+    leaves = ctx.template.leaves
+    est = inputs.array("regressor_parts", (len(leaves), 2))
+    return f.part_prior_residuals([ctx.object.values[f"{p.name}.q"] for p in leaves],
+                                  [p.joint.limits for p in leaves], est)
+
+
 @register("human_level")
 def human_level(ctx, inputs):
     """A level camera: no roll of the person's up axis."""
@@ -69,7 +80,11 @@ def floor(ctx, inputs):
 @register("front", numeric=True)
 def front(ctx, inputs):
     """The object's front (its +z axis) seen from the person against the
-    category's expected direction: ``sqrt(|e| - f . e)`` (the search only)."""
+    category's expected direction: ``sqrt(|e| - f . e)`` (the search only),
+    at the probability that either hand touches the object."""
     e = np.asarray(ctx.stats["front_in_human"])
     fr = np.asarray(ctx.human.R).T @ np.asarray(ctx.object.R) @ np.array([0.0, 0.0, 1.0])
-    return [math.sqrt(max(float(np.linalg.norm(e) - fr @ e), 0.0))]
+    res = [math.sqrt(max(float(np.linalg.norm(e) - fr @ e), 0.0))]
+    if not ctx.options.contact_gating:
+        return res
+    return f.gated_residuals(res, inputs.array("contact_p", (3,))[2])  # one who does not touch it need not face it

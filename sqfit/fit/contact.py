@@ -1,0 +1,77 @@
+"""Contact as a decision from the image: a probability per hand that gates
+the contact, reach and HOI terms (it does not come from the category).
+
+The evidence is 2D: the distance of each detected wrist to the object mask,
+in units of the person's height in the image (a hand is about a tenth of
+it), read from the mask's outside-distance map.  A wrist on or beside the
+mask is likely in contact, one a body length away is not.  A wrist the
+detector missed (confidence 0) leaves that hand undecided: probability 0.5,
+its terms at half weight.
+
+The depth of the hand against the object's
+visible surface is not used: a person standing in front of the object, with
+a hand over its mask in the image, is taken for a person touching it, and
+a hand that touches the object behind the person's back is missed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..templates.human import COCO17
+
+HANDS = ("left", "right")
+_WRIST = {side: COCO17.index(f"{side}_wrist") for side in HANDS}
+
+
+def person_height_px(obs):
+    """The person's height in pixels: the human mask's, or the keypoints'
+    vertical extent (times 1.15 for the head and feet beyond them)."""
+    m = obs.masks.get("human")
+    if m is not None and m.any():
+        ys = np.flatnonzero(m.any(axis=1))
+        return float(ys[-1] - ys[0] + 1)
+    kp = obs.keypoints
+    ok = kp[:, 2] > 0
+    return float(1.15 * np.ptp(kp[ok, 1])) if np.count_nonzero(ok) >= 2 else float(max(obs.camera.height, 1))
+
+
+def wrist_gaps(obs):
+    """Per hand, the wrist's distance to the object mask over the person's
+    height in pixels (0 on the mask), or None for a wrist not detected."""
+    from ..observe.maps import outside_distance
+    from .dense import bilinear
+
+    kp, m = obs.keypoints, obs.masks.get("object")
+    if kp is None or m is None or not m.any():
+        return {side: None for side in HANDS}
+    dist = outside_distance(m)
+    height = max(person_height_px(obs), 1.0)
+    out = {}
+    for side in HANDS:
+        u, v, c = kp[_WRIST[side]]
+        out[side] = None if c <= 0 else float(bilinear(dist, np.array([u]), np.array([v]))[0][0] / height)
+    return out
+
+
+def contact_probabilities(obs, options):
+    """``{"left": p, "right": p, "gaps": {...}}``: the probability that each
+    hand touches the object, ``1 / (1 + exp((gap - contact_gap) /
+    contact_gap_scale))`` of the wrist's :func:`wrist_gaps`, 0.5 for a
+    wrist not detected."""
+    gaps = wrist_gaps(obs)
+    out = {}
+    for side in HANDS:
+        g = gaps[side]
+        out[side] = 0.5 if g is None else 1.0 / (1.0 + math.exp((g - options.contact_gap) / options.contact_gap_scale))
+    out["gaps"] = gaps
+    return out
+
+
+def gate_values(probabilities):
+    """The input ``contact_p`` of the terms: (left, right, either), either
+    being the larger of the two (the HOI term's gate)."""
+    p = [float(probabilities[side]) for side in HANDS]
+    return np.array(p + [max(p)])
