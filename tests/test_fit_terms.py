@@ -180,6 +180,15 @@ def test_bilinear_lookup_and_its_derivatives():
     assert np.all(du[(u < 0) | (u > 29)] == 0)  # clamped: flat outside
 
 
+def assert_jacobian_matches_differences(prob, x0, J, eps=1e-6):
+    """Each column of ``J`` against central differences of the residuals."""
+    for k in range(len(x0)):
+        d = np.zeros_like(x0)
+        d[k] = eps
+        fd = (prob.residuals(x0 + d) - prob.residuals(x0 - d)) / (2 * eps)
+        assert np.allclose(J[:, k], fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
+
+
 def test_a_problem_with_map_inputs_has_the_exact_jacobian(human):
     """The linearised lookup gives the bilinear map's value and derivative
     at every point: residuals match the numpy term and the Jacobian matches
@@ -199,12 +208,7 @@ def test_a_problem_with_map_inputs_has_the_exact_jacobian(human):
     r_np = terms.silhouette_residuals(terms.primitive_samples(h.pose(Q0).raw), cam.K, dt_lookup(dt), 3.0)
     assert np.allclose(prob.residuals(x0), r_np, atol=1e-9)
     J = prob.jacobian(x0)
-    eps = 1e-6
-    for k in range(len(x0)):
-        d = np.zeros_like(x0)
-        d[k] = eps
-        fd = (prob.residuals(x0 + d) - prob.residuals(x0 - d)) / (2 * eps)
-        assert np.allclose(J[:, k], fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
+    assert_jacobian_matches_differences(prob, x0, J)
     with pytest.raises(RuntimeError, match="bind"):
         LeastSquares(x, {"sil": (1.0, res)}, inputs).residuals(x0)
     with pytest.raises(ValueError, match="maps missing"):
@@ -242,12 +246,7 @@ def test_a_pointwise_block_matches_the_graph_and_its_jacobian(human):
     assert np.allclose(r, graph.residuals(x0), atol=1e-9)
     J = prob.jacobian(x0)
     assert J.shape == (12, 4) and np.allclose(J, graph.jacobian(x0), atol=1e-8)
-    eps = 1e-6
-    for k in range(len(x0)):
-        d = np.zeros_like(x0)
-        d[k] = eps
-        fd = (prob.residuals(x0 + d) - prob.residuals(x0 - d)) / (2 * eps)
-        assert np.allclose(J[:, k], fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
+    assert_jacobian_matches_differences(prob, x0, J)
     assert prob.terms(x0)["cov"] == pytest.approx(float(np.sum(r ** 2)))
     with pytest.raises(ValueError, match="rows"):
         inputs.pointwise(lambda z, row: z[0], us, np.zeros((0, 2)))
