@@ -182,4 +182,4 @@ class TermContext:
     def wrist_distances(self):
         """Soft-minimum distance (metres) of each wrist (left, right) to the
         object's surface."""
-        return [terms.contact_distance([w], self.object.raw, self.options.contact_tau_m) for w in self.human.wrists]
+        return terms.contact_distances(self.human.wrists, self.object.raw, self.options.contact_tau_m)

@@ -29,6 +29,7 @@ class StageEvidence:
     human: object = None  # the fitted human's Parameters (the floor)
     regression: object = None  # the regressor's Regression (the part prior)
     template: object = None  # the object's template (the part prior)
+    contact: dict | None = None  # the search's contact probabilities (sqfit.fit.contact)
 
     def allowed(self):
         """Where a model sample may project: the human or the object mask."""
@@ -84,9 +85,11 @@ def part_estimates(template, regression, options):
 
 
 def _contact_gates(ev):
+    """The search's contact probabilities as the terms' gates (decided once
+    per image; computed here only for a stage that had no search)."""
     from .contact import contact_probabilities, gate_values
 
-    return gate_values(contact_probabilities(ev.obs, ev.options))
+    return gate_values(ev.contact if ev.contact is not None else contact_probabilities(ev.obs, ev.options))
 
 
 def _object_keypoints(ev):

@@ -68,7 +68,8 @@ def fit_joint(h, ph, t, po, obs, options, search):
         obj_free |= {f"{p.name}.q" for p in t.leaves}
     Qo = free_params(po, obj_free)
     Qh = free_params(ph, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"}) if ph is not None else None
-    ev = evidence.StageEvidence(obs, options, stage, part_labels=labels, human=ph, regression=regression, template=t)
+    ev = evidence.StageEvidence(obs, options, stage, part_labels=labels, human=ph, regression=regression, template=t,
+                                contact=getattr(search, "contact", None))
     prob = joint_problem(h, Qh, t, Qo, uses, ev, hoi_statistics().get(t.name))
     lo_h, hi_h = near_root_bounds(Qh, options) if Qh is not None else ([], [])
     lo, hi = np.r_[Qo.bounds()[0], lo_h], np.r_[Qo.bounds()[1], hi_h]

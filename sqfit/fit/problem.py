@@ -192,8 +192,6 @@ class LeastSquares:
     def _at(self, xv):
         """The pointwise blocks' arguments and ``z``'s Jacobian at ``xv``
         (kept for the Jacobian that follows the residuals at the same point)."""
-        if self._p is None:
-            raise RuntimeError("this problem has inputs: bind() it to an image first")
         key = np.asarray(xv, float).tobytes()
         if self._last[0] != key:
             z, Jz = self.fz(xv, self._p)
@@ -203,9 +201,12 @@ class LeastSquares:
         return self._last[1]
 
     # evaluation ---------------------------------------------------------------
-    def residuals(self, xv):
+    def _require_bound(self):
         if self._p is None:
             raise RuntimeError("this problem has inputs: bind() it to an image first")
+
+    def residuals(self, xv):
+        self._require_bound()
         r = self.fr(xv, self._p).ravel()
         if not self._pointwise:
             return r
@@ -213,8 +214,7 @@ class LeastSquares:
         return np.concatenate([r] + [c.residuals(a) for (_, c), a in zip(self._pointwise, args)])
 
     def jacobian(self, xv):
-        if self._p is None:
-            raise RuntimeError("this problem has inputs: bind() it to an image first")
+        self._require_bound()
         J = self.fJ(xv, self._p)
         if not self._pointwise:
             return J

@@ -244,26 +244,41 @@ def primitive_from_vector(v):
     return v[0:3], v[3:5], v[5:8], ops.matrix3([v[8 + k] for k in range(9)])
 
 
-def contact_distance(points, raw, tau):
-    """The soft-minimum distance (metres) from the nearest of ``points`` (the
-    wrists) to the surface of the nearest primitive of ``raw`` ``{name: (size,
-    eps, t, R)}``.  The distance to a primitive is its EMS radial distance
-    (along the ray through its centre, from the superquadric's own implicit
-    function); the soft minimum ``-tau log sum exp(-d / tau)`` keeps it smooth
-    for CasADi (it is at most 14 m, so an object far from both hands cannot
-    overflow)."""
-    symbolic = any(is_symbolic(*p) for p in points)
-    # numbers: all points at once per primitive; CasADi: one point at a time
-    groups = [list(p) for p in points] if symbolic else [np.asarray(points, float)]
-    acc = None
-    for pts in groups:
+def _surface_weights(points, raw, tau):
+    """Per point, ``sum exp(-d / tau)`` over the primitives of ``raw`` of its
+    EMS radial distances ``d`` (numeric points: all at once per primitive;
+    CasADi points: one at a time)."""
+    def weights(pts):
+        acc = None
         for size, eps, t, R in raw.values():
             d = sq.radial_distance(pts, size, eps, t, R)
-            ops = ops_for(d)
-            e = ops.total(ops.exp(-d / tau))
+            e = ops_for(d).exp(-d / tau)
             acc = e if acc is None else acc + e
-    ops = ops_for(acc)
-    return -tau * ops.log(acc + 1e-200)
+        return acc
+
+    if any(is_symbolic(*p) for p in points):
+        return [weights(list(p)) for p in points]
+    return flat([weights(np.asarray(points, float).reshape(-1, 3))])
+
+
+def contact_distances(points, raw, tau):
+    """The soft-minimum distance (metres) from each of ``points`` to the
+    surface of the nearest primitive of ``raw`` ``{name: (size, eps, t,
+    R)}``: ``-tau log sum exp(-d / tau)`` over the primitives of the EMS
+    radial distance ``d`` (along the ray through a primitive's centre, from
+    the superquadric's own implicit function), smooth for CasADi (at most
+    14 m, so an object far from a hand cannot overflow)."""
+    return [-tau * ops_for(w).log(w + 1e-200) for w in _surface_weights(points, raw, tau)]
+
+
+def contact_distance(points, raw, tau):
+    """The soft minimum over all of ``points`` (the wrists) of
+    :func:`contact_distances`: the nearest point's distance to the object."""
+    w = _surface_weights(points, raw, tau)
+    total = w[0]
+    for x in w[1:]:
+        total = total + x
+    return -tau * ops_for(total).log(total + 1e-200)
 
 
 def contact_residuals(d, sigma):
