@@ -313,6 +313,15 @@ def test_the_search_sees_a_large_image_at_its_own_smaller_size():
     for k in obs.masks:
         frac = obs.masks[k].mean()
         assert view.masks[k].mean() == pytest.approx(frac, abs=0.01)
+    # the detections shrink with the camera (the contact decision reads them against the view's masks)
+    assert view.keypoints[:, 0] + 0.5 == pytest.approx((obs.keypoints[:, 0] + 0.5) / 4)
+    assert view.keypoints[:, 2] == pytest.approx(obs.keypoints[:, 2])
+    from sqfit.fit.contact import contact_probabilities
+
+    opts = sqfit.FitOptions()
+    full_p, view_p = contact_probabilities(obs, opts), contact_probabilities(view, opts)
+    hands = ("left", "right")
+    assert [view_p["gaps"][h] for h in hands] == pytest.approx([full_p["gaps"][h] for h in hands], abs=0.01)
     # this small laptop (715 px of the 1024 px image) is fitted far off and fails the mask guard,
     # which is not under test here
     r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, yaw_hypotheses=8, search_evals=60,

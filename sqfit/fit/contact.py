@@ -23,6 +23,9 @@ import numpy as np
 from ..templates.human import COCO17
 
 HANDS = ("left", "right")
+#: Interactions (template data) that operate a moving part by its handle:
+#: the handle term ties a touching hand to a handle in these categories.
+HANDLE_INTERACTIONS = ("pull_handle", "open_door", "squat")
 _WRIST = {side: COCO17.index(f"{side}_wrist") for side in HANDS}
 
 
@@ -75,3 +78,20 @@ def gate_values(probabilities):
     being the larger of the two (the HOI term's gate)."""
     p = [float(probabilities[side]) for side in HANDS]
     return np.array(p + [max(p)])
+
+
+def handle_inputs(obs, options, probabilities):
+    """The handle term's inputs: ``hand_wrists`` (2, 2), the detected wrists
+    in pixels (left, right); ``hand_gates`` (2,), each hand's contact
+    probability, 0 for a wrist not detected (1 for a detected one without
+    ``contact_gating``); and ``hand_sigma`` (1,), the Geman-McClure scale in
+    pixels, ``handle_sigma`` of the person's height."""
+    kp = obs.keypoints
+    wrists, gates = np.zeros((2, 2)), np.zeros(2)
+    for k, side in enumerate(HANDS):
+        u, v, c = kp[_WRIST[side]] if kp is not None else (0.0, 0.0, 0.0)
+        if c > 0:
+            wrists[k] = (u, v)
+            gates[k] = float(probabilities[side]) if options.contact_gating else 1.0
+    return {"hand_wrists": wrists, "hand_gates": gates,
+            "hand_sigma": np.array([options.handle_sigma * max(person_height_px(obs), 1.0)])}

@@ -8,6 +8,7 @@ evaluation.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -15,9 +16,11 @@ import numpy as np
 
 from ..geometry.backend import is_symbolic
 from ..geometry.rotations import matrix_from_axis_angle
-from ..templates.articulated import pose_object
+from ..templates.articulated import object_point, pose_object
 from ..templates.human import COCO17
 from . import terms
+
+log = logging.getLogger(__name__)
 
 #: COCO indices of the two wrists.
 WRISTS = (COCO17.index("left_wrist"), COCO17.index("right_wrist"))
@@ -31,6 +34,26 @@ def root_matrix(values):
 
         return matrix_from_axis_angle(ca.vertcat(*rv))
     return matrix_from_axis_angle(rv)
+
+
+_SAID_NO_HANDLE = set()
+
+
+def handle_leaves(template):
+    """The moving parts of ``template`` with a handle point (template data);
+    a moving part without one is left out of the handle term, which is said
+    once per template at debug level."""
+    missing = [p.name for p in template.leaves if p.handle is None]
+    if missing and template.name not in _SAID_NO_HANDLE:
+        _SAID_NO_HANDLE.add(template.name)
+        log.debug("template %s: no handle point for %s; the handle term leaves them out", template.name,
+                  ", ".join(missing))
+    return [p for p in template.leaves if p.handle is not None]
+
+
+def flat3(point):
+    """A posed point (numpy (3,) or a CasADi column) as three entries."""
+    return [point[k] for k in range(3)]
 
 
 def _column(R, k):
@@ -136,6 +159,13 @@ class ObjectPose(_Posed):
     @cached_property
     def part_centres(self):
         return terms.object_part_centres(self.template, self.values)
+
+    @cached_property
+    def handles(self):
+        """The handle points of the moving parts that have one, a list of
+        (x, y, z) in the camera frame."""
+        return [flat3(object_point(self.template, self.values, p.name, p.handle))
+                for p in handle_leaves(self.template)]
 
     @cached_property
     def labels(self):

@@ -10,6 +10,8 @@ import numpy as np
 
 from ..observe import maps as image_maps
 from ..templates.human import COCO17
+from .contact import HANDLE_INTERACTIONS, contact_probabilities, gate_values, handle_inputs
+from .context import handle_leaves
 from .scene import floor_from_human, hoi_statistics
 from .terms.priors import stands_on_floor
 
@@ -84,12 +86,15 @@ def part_estimates(template, regression, options):
                     float).reshape(-1, 2)
 
 
-def _contact_gates(ev):
-    """The search's contact probabilities as the terms' gates (decided once
-    per image; computed here only for a stage that had no search)."""
-    from .contact import contact_probabilities, gate_values
+def _contact(ev):
+    """The search's contact probabilities (decided once per image; computed
+    here only for a stage that had no search)."""
+    return ev.contact if ev.contact is not None else contact_probabilities(ev.obs, ev.options)
 
-    return gate_values(ev.contact if ev.contact is not None else contact_probabilities(ev.obs, ev.options))
+
+def _contact_gates(ev):
+    """The contact probabilities as the terms' gates."""
+    return gate_values(_contact(ev))
 
 
 def _object_keypoints(ev):
@@ -107,10 +112,12 @@ _PROVIDERS = {
                                                 ev.options.contour_points_object),
     "floor_local": _floor_local,
     "contact_p": lambda ev: {"contact_p": _contact_gates(ev)},
+    "hand_wrists": lambda ev: handle_inputs(ev.obs, ev.options, _contact(ev)),
     "regressor_parts": lambda ev: {"regressor_parts": part_estimates(ev.template, ev.regression, ev.options)},
 }
 _ALIASES = {"px": "K", "keypoints_sigma": "keypoints", "object_keypoints_sigma": "object_keypoints",
-            "human_contour_valid": "human_contour", "object_contour_valid": "object_contour"}
+            "human_contour_valid": "human_contour", "object_contour_valid": "object_contour",
+            "hand_gates": "hand_wrists", "hand_sigma": "hand_wrists"}
 
 
 def arrays(names, ev):
@@ -160,6 +167,8 @@ def conditions(obs, options, template, human_fitted, part_labels=None, regressio
         "hoi": lambda: flags.hoi and bool(stats),
         "contact_category": lambda: bool(stats) and bool(stats.get("contact")),
         "watch_category": lambda: bool(stats) and not stats.get("contact"),
+        "handle_category": lambda: (template is not None and template.interaction in HANDLE_INTERACTIONS
+                                    and bool(handle_leaves(template)) and not flags.rigid),
         "stands_on_floor": lambda: template is not None and stands_on_floor(template),
         "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
         "joint_stage": lambda: options.joint_stage,

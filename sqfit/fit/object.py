@@ -12,7 +12,7 @@ import numpy as np
 from ..geometry.camera import Camera
 from ..geometry.view import view_rotation
 from . import evidence, recipes
-from .contact import contact_probabilities, gate_values
+from .contact import contact_probabilities, gate_values, handle_inputs
 from .context import HumanPose
 from .evidence import conditions
 from .failures import check_depth
@@ -42,7 +42,19 @@ def search_view(obs, max_px):
         return obs
     parts = {k: shrink(m) for k, m in obs.parts.items()} if obs.parts else None
     return replace(obs, image=cv2.resize(obs.image, (w, h), interpolation=cv2.INTER_AREA), masks=masks,
-                   parts=parts, camera=Camera(K, w, h))
+                   parts=parts, camera=Camera(K, w, h), keypoints=_scaled_points(obs.keypoints, sx, sy),
+                   object_keypoints=_scaled_points(obs.object_keypoints, sx, sy))
+
+
+def _scaled_points(points, sx, sy):
+    """2D detections ``(n, 2 or 3)`` in an image scaled by ``(sx, sy)``: pixel
+    centres map as the camera's do, confidences are kept."""
+    if points is None:
+        return None
+    out = np.array(points, float)
+    out[:, 0] = sx * (out[:, 0] + 0.5) - 0.5
+    out[:, 1] = sy * (out[:, 1] + 0.5) - 0.5
+    return out
 
 
 def make_search(t, obs, options, ph, regression=None):
@@ -61,6 +73,8 @@ def make_search(t, obs, options, ph, regression=None):
     search.regression = regression
     search.contact = contact_probabilities(obs, options)
     search.inputs.values["contact_p"] = gate_values(search.contact)
+    search.inputs.values.update(handle_inputs(obs, options, search.contact))
+    search.inputs.values["K"] = obs.camera.K
     if regression is not None:
         search.inputs.values["regressor_parts"] = evidence.part_estimates(t, regression, options)
     return search

@@ -35,6 +35,7 @@ class Weights:
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
+    search_handle: float = 0.5  # handle categories: a detected wrist on a moving part's projected handle
     # the joint stage
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 0.05  # object mask contour points away from the model, per pixel at 256 px
@@ -45,6 +46,7 @@ class Weights:
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
     contact: float = 45.0  # contact categories: a wrist on the object (normalised Geman-McClure)^2
+    handle: float = 2.0  # handle categories: a detected wrist on a moving part's projected handle (the same)^2
     reach: float = 50.0  # contact categories: reach; watched ones: near, per (0.2 m beyond the radius)^2
     floor: float = 20.0  # floor-standing objects: root height above the person's floor (moves with the root)
     level_camera: float = 300.0  # a level camera: image-x component of the up axes
@@ -116,6 +118,7 @@ class FitOptions:
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
+    handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
     coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances
     contour_margin_px: int = 3  # contour points this near the other model's mask are left out (maybe occluded)

@@ -290,6 +290,29 @@ def contact_residuals(d, sigma):
     return [d / ops.sqrt(sigma**2 + d**2)]
 
 
+def handle_residuals(handles, K, wrist, sigma):
+    """Hand on the handle: the soft-minimum pixel distance ``d`` from a
+    detected wrist ``(u, v)`` to the projections through ``K`` of the
+    moving parts' handle points ``handles`` (a list of (x, y, z)), as one
+    normalised Geman-McClure residual ``d / sqrt(sigma^2 + d^2)`` in [0, 1).
+    The soft minimum, ``-tau log sum exp(-d_j / tau)`` at ``tau = sigma / 4``,
+    lets the hand choose its part; with one handle it is that distance."""
+    tau = 0.25 * sigma
+    ds = []
+    for x, y, z in handles:
+        ops = ops_for(x, y, z, *wrist, sigma)
+        u, v = project_xy(K, x, y, z)
+        ds.append(ops.sqrt((u - wrist[0]) ** 2 + (v - wrist[1]) ** 2 + TINY))
+    if len(ds) == 1:
+        d = ds[0]
+    else:
+        w = ops.exp(-ds[0] / tau)
+        for dj in ds[1:]:
+            w = w + ops.exp(-dj / tau)
+        d = -tau * ops.log(w + 1e-200)
+    return [d / ops.sqrt(sigma**2 + d**2)]
+
+
 def gated_residuals(residuals, gate):
     """``sqrt(gate) * r`` for each residual: a term at the weight of a
     probability (numbers or CasADi)."""

@@ -51,6 +51,23 @@ def reach(ctx, inputs):
     return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m))
 
 
+@register("handle")
+def handle(ctx, inputs):
+    """Each detected wrist on the projected handle of a moving part (pixels,
+    normalised Geman-McClure; the nearer handle where there are several), at
+    that hand's contact probability: the evidence that ties a door's or a
+    lid's state to the hand that opens it."""
+    K = inputs.array("K", (3, 3))
+    wrists = inputs.array("hand_wrists", (2, 2))
+    gates = inputs.array("hand_gates", (2,))
+    sigma = inputs.array("hand_sigma", (1,))[0]
+    handles = ctx.object.handles
+    if not handles:
+        return []
+    return [r for k in range(2) for r in
+            f.gated_residuals(f.handle_residuals(handles, K, [wrists[k, 0], wrists[k, 1]], sigma), gates[k])]
+
+
 def near_radius(options, stats):
     """The radius (metres) of the near term for a category's HOI statistics:
     ``near_factor`` times its training scenes' median wrist-to-surface
