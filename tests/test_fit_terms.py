@@ -516,3 +516,84 @@ def test_part_prior_recovers_the_regressor_state_alone():
         start = TERMS["part_prior"](TermContext(_O, t, object=ObjectPose(t, P.values())),
                                     NumericInputs({"regressor_parts": est}))
         assert np.allclose(start, (0.1 - fraction) / 0.1)
+
+
+def _handle_problem(t, P, wrists, gates, cam):
+    """The handle term alone over the leaves' states of ``P``."""
+    from sqfit.fit.context import ObjectPose, TermContext
+    from sqfit.fit.terms import TERMS
+
+    for p in list(P):
+        P.set(p.name, vary=p.name.endswith(".q"))
+    x = ca.SX.sym("x", len(P.vector()))
+    inputs = Inputs()
+    ctx = TermContext(_O, t, object=ObjectPose(t, P.values(x)))
+    sigma = [0.05 * cam.height]
+    prob = LeastSquares(x, {"handle": (1.0, TERMS["handle"](ctx, inputs))}, inputs).bind(
+        K=cam.K, hand_wrists=wrists, hand_gates=gates, hand_sigma=sigma)
+    return prob, sigma
+
+
+@pytest.mark.parametrize("category, leaf, fraction", [("door", "door", 0.6), ("refrigerator", "door", 0.45),
+                                                      ("drawer", "drawer", 0.7), ("car_hood", "hood", 0.5)])
+def test_handle_term_alone_recovers_a_part_state(category, leaf, fraction):
+    """A wrist detected where the part's handle projects at a known state:
+    the handle term alone, started a fifth of the range from a limit, brings
+    the part to that state (revolute and prismatic, one handle or the nearer
+    of two); a hand not in contact (gate 0) adds nothing."""
+    from sqfit.fit.context import ObjectPose, TermContext
+    from sqfit.fit.problem import NumericInputs
+    from sqfit.fit.terms import TERMS
+    from sqfit.geometry.placement import set_root_pose
+    from sqfit.geometry.rotations import matrix_from_axis_angle
+
+    t = sqfit.load_template(category)
+    cam = Camera.default(256, 256)
+    P = t.parameters()
+    depth = 2.5 + 2.0 * float(np.max(t.root.size))
+    # seen from the front, a little from above (from the side, a swinging handle's image can come back
+    # along its own path: two states then project the handle to one pixel)
+    set_root_pose(P, np.diag([1.0, -1.0, -1.0]) @ matrix_from_axis_angle([0.3, 0.0, 0.0]), [0.1, 0.0, depth])
+    a, b = t.part(leaf).joint.limits
+    truth = a + fraction * (b - a)
+    P.set(f"{leaf}.q", truth)
+    wrist = cam.project(t.pose(P).handles()[leaf][None])[0]
+    P.set(f"{leaf}.q", a + 0.2 * (b - a))
+    wrists = np.array([[0.0, 0.0], wrist])
+    prob, sigma = _handle_problem(t, P, wrists, [0.0, 1.0], cam)
+    lo, hi = P.bounds()
+    xv, _ = prob.solve(P.vector(), lo, hi, 100)
+    assert P.updated(xv)[f"{leaf}.q"].value == pytest.approx(truth, abs=0.01 * (b - a))
+    # numbers and CasADi agree; the hand at gate 0 adds nothing
+    inputs = NumericInputs({"K": cam.K, "hand_wrists": wrists, "hand_gates": [0.0, 1.0], "hand_sigma": sigma})
+    r = TERMS["handle"](TermContext(_O, t, object=ObjectPose(t, P.values())), inputs)
+    assert r[0] == 0.0 and 0.0 < r[1] < 1.0
+    assert r == pytest.approx(list(prob.residuals(P.vector())), abs=1e-9)
+
+
+def test_handle_term_leaves_out_a_part_without_a_handle(caplog):
+    """A moving part whose template has no handle point is left out of the
+    handle term, said once at debug level; no error."""
+    import logging
+
+    from sqfit.fit.context import ObjectPose, TermContext, handle_leaves
+    from sqfit.fit.problem import NumericInputs
+    from sqfit.fit.terms import TERMS
+    from sqfit.templates.template import Template
+
+    data = sqfit.load_template("refrigerator").data
+    data = {**data, "name": "refrigerator_without_a_handle",
+            "parts": [{k: v for k, v in p.items() if not (k == "handle" and p["name"] == "door")}
+                      for p in data["parts"]]}
+    t = Template(data)
+    with caplog.at_level(logging.DEBUG, logger="sqfit.fit.context"):
+        assert [p.name for p in handle_leaves(t)] == ["freezer_door"]
+        handle_leaves(t)
+    said = [r for r in caplog.records if "no handle point" in r.getMessage()]
+    assert len(said) == 1 and "door" in said[0].getMessage()
+    cam = Camera.default(256, 256)
+    P = t.parameters()
+    P.set("tz", 4.0)
+    inputs = NumericInputs({"K": cam.K, "hand_wrists": np.full((2, 2), 128.0), "hand_gates": [1.0, 1.0],
+                            "hand_sigma": [12.8]})
+    assert len(TERMS["handle"](TermContext(_O, t, object=ObjectPose(t, P.values())), inputs)) == 2
