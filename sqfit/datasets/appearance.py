@@ -98,7 +98,7 @@ def human_albedo(part_names, rng):
     return np.clip(np.array(out), 0, 1)
 
 
-def shade(render, albedo_human, albedo_object, bg, rng):
+def shade(render, albedo_human, albedo_object, bg, rng, albedo_furniture=None):
     """Compose the final RGB image from an exact render's maps.
 
     ``albedo_*`` are per-part colours; one procedural pattern in UV space
@@ -116,6 +116,8 @@ def shade(render, albedo_human, albedo_object, bg, rng):
     k = rng.uniform(4, 14, 2)
     grain = 1 + 0.06 * np.sin(2 * np.pi * (k[0] * uv[..., 0] + k[1] * uv[..., 1]))
     albedo[obj] *= grain[obj, None]
+    if albedo_furniture is not None:  # furniture (instance 3): one plain material
+        albedo[inst == 3] = albedo_furniture
     light = np.array([rng.uniform(-0.6, 0.6), rng.uniform(-1.0, -0.2), rng.uniform(-1.0, -0.3)])
     light /= np.linalg.norm(light)
     ambient, diffuse = rng.uniform(0.25, 0.45), rng.uniform(0.5, 0.85)

@@ -26,7 +26,7 @@ from ..geometry.placement import set_root_pose, world_to_camera_pose, yaw as yaw
 from ..render import render, render_masks
 from ..render.fast import unit_grid
 from ..templates.template import CATEGORIES, Template, template_data, load_template
-from . import appearance
+from . import appearance, furniture
 from .corrupt import NoiseModel, corrupt_mask, detect_keypoints
 
 RAD = math.pi / 180.0
@@ -119,9 +119,35 @@ def _crouch(P, rng, depth):
         _set(P, f"{s}.rx", 8 + 12 * depth, 3, rng)
 
 
+def _kneel(P, rng):
+    """Kneel upright on both knees: thighs near vertical, shins back along
+    the floor, feet pointed."""
+    for side in ("left", "right"):
+        _set(P, f"{side}_thigh.rx", -rng.uniform(0, 20))
+        _set(P, f"{side}_shin.rx", rng.uniform(85, 100))
+        _set(P, f"{side}_foot.rx", -rng.uniform(30, 45))
+    for s in ("spine1", "spine2", "spine3"):
+        _set(P, f"{s}.rx", rng.uniform(2, 8))
+
+
+def _seated_legs(P, rng):
+    """Sit: hips and knees near a right angle."""
+    for side in ("left", "right"):
+        _set(P, f"{side}_thigh.rx", -90, 6, rng)
+        _set(P, f"{side}_shin.rx", 90, 8, rng)
+
+
+def _seat(h, P, height):
+    """Move the person up or down so that the seat of the pelvis and thighs
+    rests at ``height`` above the floor."""
+    low = _points(h.pose(P), {"pelvis", "left_thigh", "right_thigh"})[:, 1].min()
+    P.set("ty", P["ty"].value + height - low)
+    return P
+
+
 # --------------------------------------------------------------------------
 # interaction poses
-def _reach_pose(obj_posed, obj, rng, crouch=None):
+def _reach_pose(obj_posed, obj, rng, crouch=None, kneel=False):
     h = _human()
     handles = obj_posed.handles()
     leaf = list(handles)[rng.integers(len(handles))]
@@ -138,6 +164,9 @@ def _reach_pose(obj_posed, obj, rng, crouch=None):
         u = front
     side = "right" if rng.random() < 0.5 else "left"
     P = _base_human(rng)
+    if kneel:
+        crouch = 0.0
+        _kneel(P, rng)
     if crouch is None:
         crouch = float(np.clip((1.0 - target[1]) / 0.6, 0.0, 1.0)) if target[1] < 1.0 else 0.0
     if crouch > 0:
@@ -149,7 +178,8 @@ def _reach_pose(obj_posed, obj, rng, crouch=None):
     _place(P, yaw + rng.normal(0, 8 * RAD), (pos[0], 1.0, pos[2]))
     _to_floor(h, P)
     P, dist = reach(h, P, side, target + 0.05 * u)
-    return P, {"interaction": "reach", "hand": side, "leaf": leaf, "hand_to_handle_m": dist}
+    posture = "kneeling" if kneel else ("squatting" if crouch > 0.5 else "standing")
+    return P, {"interaction": "reach", "hand": side, "leaf": leaf, "hand_to_handle_m": dist, "posture": posture}
 
 
 def _sit_pose(obj_posed, obj, rng):
@@ -163,7 +193,43 @@ def _sit_pose(obj_posed, obj, rng):
         _set(P, f"{side}_upper_arm.ry", (-1 if side == "left" else 1) * rng.uniform(10, 30))
     half = 0.35 * bed.size[0]
     _place(P, rng.normal(0, 10 * RAD), (rng.uniform(-half, half), top + 0.1, zmax - rng.uniform(0.2, 0.35)))
-    return P, {"interaction": "sit"}
+    return P, {"interaction": "sit", "posture": "seated"}
+
+
+def _table_under(obj_posed, obj, rng):
+    """A table under a watched object, its top at the object's underside:
+    ``(table, half depth, the object's front, its centre)``."""
+    root = obj_posed.primitives[obj.root.name]
+    c = root.translation
+    front = (root.matrix @ obj.root.matrix.T) @ np.array([0.0, 0.0, 1.0])
+    front[1] = 0
+    front /= np.linalg.norm(front)
+    top = float(_points(obj_posed)[:, 1].min())
+    half_d = rng.uniform(0.35, 0.45)
+    return furniture.table((c[0], c[2]), _yaw_facing(front), top, rng.uniform(0.5, 0.7), half_d), half_d, front, c
+
+
+def _seated_watch_pose(obj_posed, obj, rng):
+    """Seated on a chair at a table, the object on the table in front, the
+    hands on the table beside it; returns the pose, the scene record and
+    the furniture (the table under the object, the chair)."""
+    h = _human()
+    tab, half_d, front, c = _table_under(obj_posed, obj, rng)
+    d = half_d + rng.uniform(0.2, 0.35)
+    pos = c + d * front + np.cross([0, 1, 0], front) * rng.uniform(-0.15, 0.15)
+    yaw = _yaw_facing(-front)
+    seat = rng.uniform(0.42, 0.5)
+    P = _base_human(rng)
+    _seated_legs(P, rng)
+    for side, sign in (("left", -1), ("right", 1)):
+        _set(P, f"{side}_upper_arm.ry", sign * rng.uniform(25, 45))
+        _set(P, f"{side}_upper_arm.rz", sign * rng.uniform(55, 70))
+        _set(P, f"{side}_forearm.ry", sign * rng.uniform(50, 80))
+    _set(P, "neck.rx", rng.uniform(5, 25))
+    _place(P, yaw + rng.normal(0, 6 * RAD), (pos[0], 1.0, pos[2]))
+    _seat(h, P, seat)
+    chair_at = np.array([P["tx"].value, P["tz"].value]) - 0.08 * front[[0, 2]]
+    return P, {"interaction": "watch", "posture": "seated"}, tab + furniture.chair(chair_at, yaw, seat)
 
 
 def _watch_pose(obj_posed, obj, rng):
@@ -183,7 +249,7 @@ def _watch_pose(obj_posed, obj, rng):
     to[1] = 0
     _place(P, _yaw_facing(to / np.linalg.norm(to)), (pos[0], 1.0, pos[2]))
     _to_floor(h, P)
-    return P, {"interaction": "watch"}
+    return P, {"interaction": "watch", "posture": "standing"}
 
 
 def _hold_pose(obj, po, rng):
@@ -223,7 +289,7 @@ def _hold_pose(obj, po, rng):
     dist = {}
     for side, tgt in targets.items():
         P, dist[side] = reach(h, P, side, tgt)
-    return P, {"interaction": "hold", "hand_to_object_m": dist}
+    return P, {"interaction": "hold", "hand_to_object_m": dist, "posture": "standing"}
 
 
 #: The share of scenes of a contact category whose person does not touch the
@@ -231,6 +297,15 @@ def _hold_pose(obj, po, rng):
 #: below or above the usual elevations.
 NONCONTACT_FRACTION = 0.3
 ODD_CAMERA_FRACTION = 0.2
+#: Postures beyond standing: the share of the people apart from the object
+#: who sit on a chair, of the watched object's people who sit at a table
+#: (the object on it), and of the squatting categories' people who kneel.
+SEATED_APART_FRACTION = 0.3
+SEATED_WATCH_FRACTION = 0.5
+KNEEL_FRACTION = 0.4
+#: The share of scenes with a counter between the camera and the pair (it
+#: hides their lower parts; it is neither the person nor the object).
+OCCLUDER_FRACTION = 0.2
 #: A hand whose surface comes this close (metres) to the object's surface
 #: is in contact in the ground truth.
 CONTACT_GT_M = 0.05
@@ -241,12 +316,16 @@ def _horizontal_radius(posed, centre):
     return float(np.max(np.linalg.norm((pts - centre)[:, [0, 2]], axis=1)))
 
 
-def _apart_pose(obj_posed, obj, rng):
+def _apart_pose(obj_posed, obj, rng, seated=False):
     """A person who does not touch the object: standing by it, turned away
-    from it, or passing by, clear of it by 0.3 to 1.5 m."""
+    from it, passing by, or (``seated``) seated on a chair beside it, clear
+    of it by 0.3 to 1.5 m.  Returns the pose, the scene record and the
+    furniture (the chair)."""
     h = _human()
     c = obj_posed.primitives[obj.root.name].translation
     kind = ("stand_by", "turned_away", "pass_by")[rng.integers(3)]
+    if seated:
+        kind = "seated"
     clear = _horizontal_radius(obj_posed, c) + 0.25
     d = clear + (rng.uniform(0.3, 1.0) if kind != "pass_by" else rng.uniform(0.8, 1.5))
     az = rng.uniform(-math.pi, math.pi)
@@ -257,16 +336,25 @@ def _apart_pose(obj_posed, obj, rng):
         yaw = rng.uniform(-math.pi, math.pi)
     elif kind == "turned_away":
         yaw = _yaw_facing(out) + rng.normal(0, 15 * RAD)
-    else:  # walking past: facing along the tangent, mid-stride
+    elif kind == "pass_by":  # walking past: facing along the tangent, mid-stride
         yaw = _yaw_facing(np.cross([0.0, 1.0, 0.0], out)) + rng.normal(0, 10 * RAD)
         stride = rng.uniform(15, 30)
         _set(P, "left_thigh.rx", -stride)
         _set(P, "right_thigh.rx", stride)
         _set(P, "left_shin.rx", rng.uniform(5, 25))
         _set(P, "right_shin.rx", rng.uniform(5, 25))
+    if kind == "seated":
+        yaw = rng.uniform(-math.pi, math.pi)
+        seat = rng.uniform(0.42, 0.55)
+        _seated_legs(P, rng)
+        _place(P, yaw, (pos[0], 1.0, pos[2]))
+        _seat(h, P, seat)
+        facing = np.array([math.sin(yaw), math.cos(yaw)])
+        return P, {"interaction": "apart", "apart": kind, "posture": "seated"}, furniture.chair(
+            np.array([pos[0], pos[2]]) + 0.08 * facing, yaw, seat)
     _place(P, yaw, (pos[0], 1.0, pos[2]))
     _to_floor(h, P)
-    return P, {"interaction": "apart", "apart": kind}
+    return P, {"interaction": "apart", "apart": kind, "posture": "standing"}, []
 
 
 def _dense_surface(posed, names=None):
@@ -327,6 +415,37 @@ def _visible_fraction(points, camera):
     return float(ok.mean())
 
 
+def _interaction(obj, po, rng, third, apart, seated_apart, seated_watch, kneel):
+    """The person's pose for the scene's kind, its record and the furniture
+    it uses (world frame); ``po`` may move (an object at rest on the
+    floor).  ``third`` draws what the scenes before furniture did not."""
+    kind = obj.interaction
+    if apart and kind != "watch":
+        if obj.data.get("support_height") is None:  # not held: it rests on the floor
+            _place(po, rng.uniform(-math.pi, math.pi), (0.0, float(np.abs(obj.root.matrix @ obj.root.size)[1]), 0.0))
+        return _apart_pose(obj.pose(po), obj, rng, seated=seated_apart)
+    if kind == "hold":
+        return (*_hold_pose(obj, po, rng), [])
+    posed = obj.pose(po)
+    if kind == "sit":
+        return (*_sit_pose(posed, obj, rng), [])
+    if kind == "watch":
+        if seated_watch:
+            return _seated_watch_pose(posed, obj, rng)
+        return (*_watch_pose(posed, obj, rng), _table_under(posed, obj, third)[0])
+    squat = kind == "squat"
+    return (*_reach_pose(posed, obj, rng, crouch=rng.uniform(0.6, 0.9) if squat else None, kneel=squat and kneel), [])
+
+
+def _counter_between(eye, person, rng):
+    """A counter across the line from the ``person`` (a world point) to the
+    camera at ``eye``, 0.4 to 0.8 m in front of the person."""
+    to = (eye - person) * np.array([1.0, 0.0, 1.0])
+    to /= max(np.linalg.norm(to), 1e-9)
+    at = person + rng.uniform(0.4, 0.8) * to
+    return furniture.counter((at[0], at[2]), _yaw_facing(to), rng.uniform(0.5, 0.95), rng.uniform(0.6, 1.2))
+
+
 def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
     """Generate one scene (deterministic in ``(category, index, seed)``)."""
     if category not in CATEGORIES:
@@ -336,24 +455,14 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
     # that the other scenes are drawn as before
     side = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index), 7])
     apart, odd_camera = side.random() < NONCONTACT_FRACTION, side.random() < ODD_CAMERA_FRACTION
+    # postures and furniture, on a third stream (the scenes without them are drawn as before)
+    third = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index), 11])
+    seated_apart, seated_watch, kneel, occluder = (third.random() < f for f in (
+        SEATED_APART_FRACTION, SEATED_WATCH_FRACTION, KNEEL_FRACTION, OCCLUDER_FRACTION))
     h = _human()
     obj = jittered_template(category, rng)
     po = _object_world(obj, rng)
-    kind = obj.interaction
-    if apart and kind != "watch":
-        if obj.data.get("support_height") is None:  # not held: it rests on the floor
-            _place(po, rng.uniform(-math.pi, math.pi), (0.0, float(np.abs(obj.root.matrix @ obj.root.size)[1]), 0.0))
-        ph, info = _apart_pose(obj.pose(po), obj, rng)
-    elif kind == "hold":
-        ph, info = _hold_pose(obj, po, rng)
-    else:
-        posed = obj.pose(po)
-        if kind == "sit":
-            ph, info = _sit_pose(posed, obj, rng)
-        elif kind == "watch":
-            ph, info = _watch_pose(posed, obj, rng)
-        else:
-            ph, info = _reach_pose(posed, obj, rng, crouch=rng.uniform(0.6, 0.9) if kind == "squat" else None)
+    ph, info, world_f = _interaction(obj, po, rng, third, apart, seated_apart, seated_watch, kneel)
     world_h, world_o = h.pose(ph), obj.pose(po)
     pts_h, pts_o = _points(world_h), _points(world_o)
 
@@ -389,18 +498,28 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
             dist *= 1.15
         ph_c, po_c = to_camera(ph, R_wc, t_wc), to_camera(po, R_wc, t_wc)
         mh, mo = h.pose(ph_c), obj.pose(po_c)
-        both = render_masks({"human": mh, "object": mo}, cam)
+        extra = _counter_between(eye, pts_h.mean(0), third) if occluder else []
+        fur = furniture.moved(world_f + extra, R_wc, t_wc)
+        both = render_masks(_models(mh, mo, fur), cam)
         vis_o = both["object"].sum() / max(render_masks({"object": mo}, cam)["object"].sum(), 1)
         vis_h = both["human"].sum() / max(render_masks({"human": mh}, cam)["human"].sum(), 1)
-        chosen = (ph_c, po_c, mh, mo, az, el, dist, vis_h, vis_o)
+        chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o)
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
-    ph_c, po_c, mh, mo, az, el, dist, vis_h, vis_o = chosen
+        occluder = False  # it hid too much: the next cameras go without it
+    ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o = chosen
     info["contact"] = hand_contact(mh, mo)
+    info["occluder"] = bool(len(fur) > len(world_f))
     view = dict(azimuth_deg=math.degrees(az), elevation_deg=math.degrees(el), distance_m=float(dist),
                 visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
     return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
-                   {**info, **view})
+                   {**info, **view}, fur, third)
+
+
+def _models(mh, mo, fur):
+    """The renderers' models: person (1), object (2) and furniture (3)."""
+    models = [(1, list(mh.primitives.values())), (2, list(mo.primitives.values()))]
+    return models + [(3, fur)] if fur else models
 
 
 def _model_gt(posed, params):
@@ -408,12 +527,13 @@ def _model_gt(posed, params):
             "parameters": {p.name: p.value for p in params}}
 
 
-def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info):
-    r = render({"human": mh, "object": mo}, cam)
+def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur=(), third=None):
+    r = render(_models(mh, mo, list(fur)), cam)
     bg = appearance.background((size, size), rng)
     base = rng.uniform(0.1, 0.9, 3)
     alb_o = np.tile(base, (len(obj.parts), 1))  # one material for all parts
-    image = appearance.shade(r, appearance.human_albedo(h.part_names, rng), alb_o, bg, rng)
+    alb_f = third.uniform(0.2, 0.7, 3) if fur else None
+    image = appearance.shade(r, appearance.human_albedo(h.part_names, rng), alb_o, bg, rng, alb_f)
 
     gt_human, gt_object = r.instance == 1, r.instance == 2
     parts = {}
@@ -444,6 +564,7 @@ def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info):
                    "translation": [po[f"t{a}"].value for a in "xyz"],
                    "joint_types": {p.name: p.joint.type for p in obj.leaves}},
         "contact": info.get("contact"),
+        "furniture": furniture.records(fur),
         "camera": cam.to_dict(),
         "iuv_index": {"background": 0, "human": {n: i + 1 for i, n in enumerate(h.part_names)},
                       "object": {n: i + 1 + n_h for i, n in enumerate(obj.part_names)}},

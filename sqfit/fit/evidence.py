@@ -32,6 +32,7 @@ class StageEvidence:
     regression: object = None  # the regressor's Regression (the part prior)
     template: object = None  # the object's template (the part prior)
     contact: dict | None = None  # the search's contact probabilities (sqfit.fit.contact)
+    posture: str = "standing"  # the pose prior's posture (sqfit.templates.postures)
 
     def allowed(self):
         """Where a model sample may project: the human or the object mask."""
@@ -86,6 +87,16 @@ def part_estimates(template, regression, options):
                     float).reshape(-1, 2)
 
 
+def pose_mean(name):
+    """The pose prior's mean (the human's joint angles, radians) at the
+    posture ``name``."""
+    from ..templates.postures import posture
+    from .scene import human_template
+    from .terms.priors import joint_names
+
+    return np.array(posture(name).mean(joint_names(human_template())))
+
+
 def _contact(ev):
     """The search's contact probabilities (decided once per image; computed
     here only for a stage that had no search)."""
@@ -112,6 +123,7 @@ _PROVIDERS = {
                                                 ev.options.contour_points_object),
     "floor_local": _floor_local,
     "contact_p": lambda ev: {"contact_p": _contact_gates(ev)},
+    "pose_mean": lambda ev: {"pose_mean": pose_mean(ev.posture)},
     "hand_wrists": lambda ev: handle_inputs(ev.obs, ev.options, _contact(ev)),
     "regressor_parts": lambda ev: {"regressor_parts": part_estimates(ev.template, ev.regression, ev.options)},
 }

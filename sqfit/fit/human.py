@@ -14,6 +14,7 @@ from ..geometry.constants import HUMAN_HEIGHT
 from ..geometry.placement import yaw as yaw_matrix
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..templates.human import COCO17
+from ..templates.postures import posture
 from . import evidence, recipes
 from .context import HumanPose, TermContext
 from .evidence import conditions
@@ -124,16 +125,41 @@ def orientation_starts(h, P, obs, options, info):
     return starts
 
 
+def in_posture(Q, h, name):
+    """A copy of ``Q`` with every joint angle at the posture ``name``'s."""
+    R = Q.copy()
+    names = joint_names(h)
+    for k, v in zip(names, posture(name).mean(names)):
+        R.set(k, v, clip=True)
+    return R
+
+
+def pose_stage(h, obs, options, stage, uses, candidates, info):
+    """Stage human_pose: each candidate ``Q`` (the best orientations) in
+    each of ``options.postures``, the prior at that posture; every pair is
+    solved ``posture_screen_nfev`` evaluations, the best two are finished.
+    Returns ``(posture, (Q, info, term values))`` of the lowest cost."""
+    problems = {name: human_problem(h, stage, candidates[0], uses,
+                                    evidence.StageEvidence(obs, options, stage, posture=name))
+                for name in options.postures}
+    pairs = [(name, in_posture(Q, h, name)) for Q in candidates for name in options.postures]
+    if len(pairs) > 2:
+        screened = [(name, _solve(problems[name], Q, options.posture_screen_nfev, info)) for name, Q in pairs]
+        screened.sort(key=lambda s: s[1][1]["cost"])
+        pairs = [(name, s[0]) for name, s in screened[:2]]
+    solved = [(name, _solve(problems[name], Q, getattr(options, stage.budget), info)) for name, Q in pairs]
+    return min(solved, key=lambda s: s[1][1]["cost"])
+
+
 def fit_human(h, obs, options):
     """Stages human_orient, human_pose and human_mask; returns
-    ``(params, info, term values)``."""
+    ``(params, info, term values)``; ``info["posture"]`` names the pose
+    prior's posture the fit kept."""
     t0 = time.perf_counter()
-    P = h.parameters()
-    for k, v in options.relaxed_pose:
-        P.set(k, v)
+    P = in_posture(h.parameters(), h, "standing")
     for ax, v in zip("xyz", torso_start(h, obs, options)):
         P.set(f"t{ax}", float(v))
-    info = {"evaluations": 0}
+    info = {"evaluations": 0, "posture": "standing"}
     if obs.keypoints is None:
         info.update(success="human" in obs.masks, message="no keypoints: upright pose from the mask",
                     seconds=time.perf_counter() - t0)
@@ -146,12 +172,14 @@ def fit_human(h, obs, options):
         stage = recipes.stage(name)
         if not all(holds(c) for c in stage.when):
             continue
-        candidates = [Q for _, _, Q in starts[:2]] if stage.starts == "best_orientations" else [best[0]]
-        Qs = [free_params(Q, free) for Q in candidates]
-        prob = human_problem(h, stage, Qs[0], recipes.active_terms(stage, holds, options.weights),
-                             evidence.StageEvidence(obs, options, stage))
-        solved = [_solve(prob, Q, getattr(options, stage.budget), info) for Q in Qs]
-        best = min(solved, key=lambda s: s[1]["cost"])
+        uses = recipes.active_terms(stage, holds, options.weights)
+        if stage.starts == "best_orientations":
+            info["posture"], best = pose_stage(h, obs, options, stage, uses,
+                                               [free_params(Q, free) for _, _, Q in starts[:2]], info)
+            continue
+        Q = free_params(best[0], free)
+        prob = human_problem(h, stage, Q, uses, evidence.StageEvidence(obs, options, stage, posture=info["posture"]))
+        best = _solve(prob, Q, getattr(options, stage.budget), info)
     Q, inf, tv = best
     restore_vary(Q, h)
     check_depth(Q, "human", options)

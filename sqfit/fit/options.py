@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
+from ..templates.postures import posture
 from .recipes import VARIANTS
 
 
@@ -21,7 +22,7 @@ class Weights:
     keypoints: float = 1.0  # 2D keypoints, Geman-McClure, per pixel at 256 px
     keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
     keypoint_sigma_wide_px: float = 32.0  # the same in the orientation and pose stages (wide basin)
-    human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the relaxed pose, per radian
+    human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the posture's, per radian
     human_pose_prior: float = 2.0  # mask stage: the same, weaker
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
     silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the human's silhouette distances at 256 px
@@ -113,7 +114,9 @@ class FitOptions:
     object_iou_margin_px: float = 3.0  # the human mask, grown by this at 256 px, may hide the object's silhouette
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
-    relaxed_pose: tuple = (("left_upper_arm.rz", -1.3), ("right_upper_arm.rz", 1.3))  # the prior's mean
+    postures: tuple = ("standing", "sitting_chair", "sitting_floor", "kneeling", "squatting", "bending",
+                       "reaching_up")  # the pose prior's means (sqfit/templates/data/postures.json), each tried
+    posture_screen_nfev: int = 6  # the pose stage tries every posture this long, then finishes the best two
     contact_gating: bool = True  # the contact probabilities weight contact, reach, HOI and front per hand
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
@@ -132,6 +135,10 @@ class FitOptions:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if not self.postures:
+            raise ValueError("postures must name at least one posture")
+        for name in self.postures:
+            posture(name)
 
     @property
     def uses_regressor(self) -> bool:

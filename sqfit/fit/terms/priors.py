@@ -18,12 +18,12 @@ def joint_names(human_template):
 
 @register("pose_prior")
 def pose_prior(ctx, inputs):
-    """Joint angles toward the relaxed pose (radians over the prior's spread)."""
-    o = ctx.options
+    """Joint angles toward a posture's (the input ``pose_mean``, radians),
+    over the prior's spread."""
     names = joint_names(ctx.human.template)
-    relaxed = dict(o.relaxed_pose)
-    return f.pose_prior_residuals(ctx.human.values, names, [relaxed.get(n, 0.0) for n in names],
-                                  [o.pose_prior_std_rad] * len(names))
+    mean = inputs.array("pose_mean", (len(names),))
+    return f.pose_prior_residuals(ctx.human.values, names, [mean[k] for k in range(len(names))],
+                                  [ctx.options.pose_prior_std_rad] * len(names))
 
 
 @register("scale_prior")

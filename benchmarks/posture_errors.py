@@ -1,0 +1,67 @@
+"""Human accuracy by the ground truth's posture, and the postures the fit chose.
+
+    python benchmarks/posture_errors.py DATASET RESULTS [RESULTS ...]
+
+For each results folder of ``sqfit batch`` on a dataset of ``sqfit synth``:
+per ground-truth posture (``gt["scene"]["posture"]``: standing, squatting,
+seated, kneeling), the number of fitted scenes, the median human Chamfer
+in the camera frame and after alignment (cm, ``sqfit eval``'s metrics), its
+ratio to the standing people's, and how often each pose-prior posture was
+kept (``stages["human"]["posture"]``).
+"""
+
+import argparse
+import collections
+import json
+from pathlib import Path
+
+import numpy as np
+
+import sqfit
+from sqfit.evaluation.metrics import aligned_chamfer_cm, chamfer_cm, height_scale
+
+
+def _rows(ds, folder):
+    rows = []
+    for i in range(len(ds)):
+        s = ds[i]
+        f = Path(folder) / f"{s.id}.json"
+        if not f.exists():
+            continue
+        r = json.loads(f.read_text())
+        if not r.get("success") or not (r.get("human") or {}).get("primitives"):
+            continue
+        gh, ph = s.gt["human"]["primitives"], r["human"]["primitives"]
+        scale = height_scale(s.gt)
+        al = aligned_chamfer_cm({"human": ph}, {"human": gh}, scale)["human"]
+        rows.append((s.gt["scene"].get("posture", "standing"), chamfer_cm(ph, gh, scale), al,
+                     r["stages"]["human"].get("posture", "standing")))
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset")
+    ap.add_argument("results", nargs="+")
+    args = ap.parse_args(argv)
+    ds = sqfit.datasets.load(args.dataset, "test")
+    for folder in args.results:
+        rows = _rows(ds, folder)
+        by = collections.defaultdict(list)
+        for r in rows:
+            by[r[0]].append(r)
+        base = np.median([r[1] for r in by.get("standing", [])]) if by.get("standing") else float("nan")
+        print(f"\n{folder}: {len(rows)} fitted scenes\n")
+        print("| posture (truth) | n | human CD median | aligned median | x standing | postures kept |")
+        print("|---|---|---|---|---|---|")
+        for name in ("standing", "squatting", "seated", "kneeling"):
+            rs = by.get(name, [])
+            if not rs:
+                continue
+            cd, al = np.median([r[1] for r in rs]), np.median([r[2] for r in rs])
+            kept = ", ".join(f"{k} {v}" for k, v in collections.Counter(r[3] for r in rs).most_common())
+            print(f"| {name} | {len(rs)} | {cd:.1f} | {al:.1f} | {cd / base:.2f} | {kept} |")
+
+
+if __name__ == "__main__":
+    main()
