@@ -95,3 +95,30 @@ def test_furniture_hides_what_is_behind_it_and_is_no_mask():
             assert not np.any(s.gt_masks[key] & hidden)  # the masks are the visible pixels
             hid_any |= bool(np.any(hidden & (pair.instance == iid)))
     assert hid_any  # and the furniture does hide some of the person or the object
+
+
+@pytest.mark.parametrize("category, index, truth, expected", [("laptop", 0, "seated", "sitting_chair"),
+                                                              ("dishwasher", 0, "kneeling", "kneeling")])
+def test_a_seated_and_a_kneeling_person_get_their_posture(category, index, truth, expected):
+    """A person seated at a table and one kneeling at a dishwasher (generated
+    scenes) are fitted in their posture: the seated one with the hips
+    flexed and the seat of the pelvis low over the feet, the kneeling one
+    with the knees bent and the thighs upright; the single standing prior
+    fits neither as well in 3D."""
+    s = make_scene(category, index, SEED, 160)
+    assert s.gt["scene"]["posture"] == truth
+    masks = {"human": s.masks["human"]}
+    r = sqfit.fit(s.image, masks, category, s.keypoints, s.camera)
+    assert r.success and r.posture == expected
+    q = {p.name: p.value for p in r.human.params}
+    for side in ("left", "right"):
+        assert q[f"{side}_shin.rx"] > math.radians(60)  # knees bent
+        if truth == "seated":
+            assert q[f"{side}_thigh.rx"] < math.radians(-55)  # hips flexed
+        else:
+            assert q[f"{side}_thigh.rx"] > math.radians(-35)  # thighs near upright
+    from sqfit.evaluation.metrics import chamfer_cm, height_scale
+
+    standing = sqfit.fit(s.image, masks, category, s.keypoints, s.camera, postures=("standing",))
+    cd = [chamfer_cm(x.human.records(), s.gt["human"]["primitives"], height_scale(s.gt)) for x in (r, standing)]
+    assert cd[0] < cd[1]

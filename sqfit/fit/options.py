@@ -36,7 +36,8 @@ class Weights:
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
-    search_handle: float = 0.5  # handle categories: a detected wrist on a moving part's projected handle
+    search_handle: float = 0.0  # handle categories: a detected wrist on a moving part's projected handle (off:
+    # on the development scenes it did not improve part states; docs/results.md)
     # the joint stage
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 0.05  # object mask contour points away from the model, per pixel at 256 px
@@ -47,7 +48,7 @@ class Weights:
     hoi: float = 2.0  # 1 - cos between keypoint->part-centre vectors and the expected ones
     interpenetration: float = 50.0  # depth of human samples inside the object and back, metres
     contact: float = 45.0  # contact categories: a wrist on the object (normalised Geman-McClure)^2
-    handle: float = 2.0  # handle categories: a detected wrist on a moving part's projected handle (the same)^2
+    handle: float = 0.0  # the same in the joint stage (off, as search_handle; 2 was tried)
     reach: float = 50.0  # contact categories: reach; watched ones: near, per (0.2 m beyond the radius)^2
     floor: float = 20.0  # floor-standing objects: root height above the person's floor (moves with the root)
     level_camera: float = 300.0  # a level camera: image-x component of the up axes

@@ -109,6 +109,13 @@ class FitResult:
         return Regression.from_dict(d)
 
     @property
+    def posture(self):
+        """The pose prior's posture the human's fit kept (a name of
+        :func:`sqfit.templates.postures.load_postures`), or None when the
+        person was not fitted."""
+        return self.stages.get("human", {}).get("posture") if self.human is not None else None
+
+    @property
     def contact(self):
         """The probability that each hand touches the object, ``{"left": p,
         "right": p, "gaps": {...}}`` (:mod:`sqfit.fit.contact`; 0.5 for a
