@@ -108,3 +108,16 @@ def test_a_non_contact_scene_keeps_its_object_off_the_hand():
     assert r.contact["left"] < 0.5 and r.contact["right"] < 0.5
     d = r.to_dict()
     assert hand_gap_m(d["human"]["primitives"], d["object"]["primitives"]) > HAND_CLEAR_M
+
+
+def test_an_image_without_keypoints_or_person_has_no_hand_evidence():
+    """No keypoints and no human mask: the person's height falls back to the
+    image's, and the handle term's gates are zero (no wrist to tie)."""
+    from sqfit.fit.contact import handle_inputs, person_height_px
+
+    obj = np.zeros((120, 160), bool)
+    obj[40:80, 50:90] = True
+    obs = Observations(np.zeros((120, 160, 3), np.uint8), {"object": obj}, None, None, Camera.default(160, 120))
+    assert person_height_px(obs) == 120.0
+    h = handle_inputs(obs, FitOptions(), {"left": 0.5, "right": 0.5})
+    assert np.all(h["hand_gates"] == 0.0) and h["hand_sigma"][0] == pytest.approx(0.05 * 120)

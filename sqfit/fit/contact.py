@@ -37,7 +37,7 @@ def person_height_px(obs):
         ys = np.flatnonzero(m.any(axis=1))
         return float(ys[-1] - ys[0] + 1)
     kp = obs.keypoints
-    ok = kp[:, 2] > 0
+    ok = kp[:, 2] > 0 if kp is not None else np.zeros(0, bool)
     return float(1.15 * np.ptp(kp[ok, 1])) if np.count_nonzero(ok) >= 2 else float(max(obs.camera.height, 1))
 
 
