@@ -1,6 +1,7 @@
 """Seconds per sqfit.fit on one core, with and without building problems.
 
-    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 taskset -c 0 python benchmarks/bench_fit.py DATASET [--per-category 2]
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 taskset -c 0 python benchmarks/bench_fit.py DATASET [--per-category 2] \
+        [--option NAME=VALUE ...]
 
 Fits the first ``--per-category`` test scenes of each category one after the
 other in one process and prints the seconds per stage and in all.  A fit that
@@ -11,6 +12,7 @@ a batch.
 """
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -25,8 +27,11 @@ def main(argv=None):
     ap.add_argument("dataset")
     ap.add_argument("--per-category", type=int, default=2)
     ap.add_argument("--variant", default="full")
+    ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                    help="a fit option (JSON value), e.g. 'postures=[\"standing\"]'")
     args = ap.parse_args(argv)
     ds = sqfit.datasets.load(args.dataset, "test")
+    options = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.option)}
     count, chosen = {}, []
     for i, sid in enumerate(ds.ids):
         cat = sid.rsplit("_", 1)[0]
@@ -40,7 +45,7 @@ def main(argv=None):
         masks, kp, kw = sample_inputs(s, args.variant)
         misses = PROBLEMS.misses
         t = time.perf_counter()
-        r = sqfit.fit(s.image, masks, s.category, kp, s.camera, variant=args.variant, **kw)
+        r = sqfit.fit(s.image, masks, s.category, kp, s.camera, variant=args.variant, **kw, **options)
         wall = time.perf_counter() - t
         kind = "built" if PROBLEMS.misses > misses else "reused"
         walls[kind].append(wall)
