@@ -60,13 +60,20 @@ def test_interactions_touch_or_keep_their_distance():
     assert len(reach) >= 6
     d = [s.gt["scene"]["hand_to_handle_m"] for s in reach]
     assert np.median(d) < 0.05  # inverse kinematics puts the hand on the handle
-    for i in range(3):
+    postures = set()
+    for i in range(6):
         s = make_scene("laptop", i, 31, 64)
         assert s.gt["scene"]["interaction"] == "watch"
         h = np.vstack([p.sample(300, 0)[0] for p in primitives(s.gt["human"]["primitives"])])
         o = np.vstack([p.sample(300, 0)[0] for p in primitives(s.gt["object"]["primitives"])])
         gap = np.min(np.linalg.norm(h[:, None] - o[None], axis=-1))
-        assert gap > 0.3  # watching a laptop without touching it
+        postures.add(s.gt["scene"]["posture"])
+        if s.gt["scene"]["posture"] == "standing":
+            assert gap > 0.3  # watching a laptop from in front of its table
+        else:  # seated at the table, the hands on it beside the laptop: near it, and so recorded
+            assert gap < 0.3
+            assert min(s.gt["contact"]["left_m"], s.gt["contact"]["right_m"]) < 0.3
+    assert postures == {"standing", "seated"}
 
 
 def test_keypoint_noise_rates_match_the_documented_model():

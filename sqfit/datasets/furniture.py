@@ -32,7 +32,7 @@ def _offset(yaw, local):
 def table(centre_xz, yaw, top_height, half_width, half_depth):
     """A table: a top ``top_height`` above the floor and four legs."""
     c = np.array([centre_xz[0], 0.0, centre_xz[1]])
-    parts = [box((half_width, 0.02, half_depth), c + [0.0, top_height - 0.02, 0.0], yaw)]
+    parts = [box((half_width, 0.025, half_depth), c + [0.0, top_height - 0.025, 0.0], yaw)]
     for sx in (-1, 1):
         for sz in (-1, 1):
             leg = _offset(yaw, (sx * (half_width - 0.04), 0.0, sz * (half_depth - 0.04)))

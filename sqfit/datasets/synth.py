@@ -306,6 +306,18 @@ KNEEL_FRACTION = 0.4
 #: The share of scenes with a counter between the camera and the pair (it
 #: hides their lower parts; it is neither the person nor the object).
 OCCLUDER_FRACTION = 0.2
+#: The lowest camera elevation (degrees) for an object on a table.
+TABLE_MIN_ELEVATION_DEG = 10.0
+
+
+def _above_table(el):
+    """A camera elevation (radians) for an object on a table: the usual band
+    (-10..40 degrees) squeezed onto TABLE_MIN_ELEVATION_DEG..40, a low camera
+    (-25..-10) turned into a high one (40..65)."""
+    d = math.degrees(el)
+    if d < -10.0:
+        return math.radians(40.0 + (d + 25.0) / 15.0 * 25.0)
+    return math.radians(TABLE_MIN_ELEVATION_DEG + (min(d, 40.0) + 10.0) / 50.0 * (40.0 - TABLE_MIN_ELEVATION_DEG))
 #: A hand whose surface comes this close (metres) to the object's surface
 #: is in contact in the ground truth.
 CONTACT_GT_M = 0.05
@@ -487,6 +499,8 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
         el = rng.uniform(-10, 40) * RAD
         if odd_camera:  # a low (-25..-10 deg) or a high (40..65 deg) camera
             el = (rng.uniform(-25, -10) if side.random() < 0.5 else rng.uniform(40, 65)) * RAD
+        if obj.interaction == "watch":  # an object on a table: a camera below its top sees only the table
+            el = _above_table(el)
         dist = radius / math.sin(fov / 2) * rng.uniform(0.75, 1.05)
         for _ in range(8):
             eye = centre + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
