@@ -97,12 +97,14 @@ def test_symmetric_scene_is_a_coin_flip(symmetric):
 
 
 def test_asymmetric_scene_is_not_flipped():
-    """A drawer with its person before it: the person's layout and the floor
-    leave no doubt which way it faces."""
+    """A dishwasher with its person squatting before it, a hand on its door
+    (nothing in the way): the person's layout and the floor leave no doubt
+    which way it faces."""
     from sqfit.datasets.sample import sample_path
 
     test = sqfit.datasets.load(sample_path(), "test")
-    s = test[test.ids.index("drawer_0003")]
+    s = test[test.ids.index("dishwasher_0002")]
+    assert s.gt["scene"]["interaction"] == "reach" and not s.gt["scene"]["occluder"]
     r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
     post = sqfit.sample(r, nsteps=120, rng=4)
     assert post.flip_probability < 0.1
