@@ -366,6 +366,33 @@ def test_an_object_off_its_mask_fails_the_fit(monkeypatch):
     assert r.success
 
 
+def test_the_search_without_the_persons_priors_rescues_an_object_off_its_mask(monkeypatch):
+    """When the person's priors have pulled every solution off the object
+    mask, the search runs again without them (their weights at 0) and its
+    solution is kept if it explains the mask; with ``image_fallback`` off
+    the fit fails."""
+    s = make_scene("drawer", 2, 77, 96)
+    real = pipeline.fit_object
+    seen = []
+
+    def priors_win(t, obs, options, ph=None):
+        P, info, search = real(t, obs, options, ph)
+        off = any(getattr(options.weights, w) > 0 for w in recipes.PERSON_PRIORS)
+        seen.append(off)
+        return (_shifted(P, 3.0) if off else P), info, search
+
+    monkeypatch.setattr(pipeline, "fit_object", priors_win)
+    fast = dict(keep_hypotheses=1, search_evals=60, max_nfev=10, human_flip=False, joint_stage=False)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
+    assert seen == [True, False]
+    assert r.success, r.message
+    assert "without the person's priors kept" in r.stages["object"]["mask_guard"]
+    assert r.stages["object"]["mask_iou"] >= 0.5 and r.stages["object"]["image_only"]["mask_iou"] >= 0.5
+    seen.clear()
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, image_fallback=False, **fast)
+    assert seen == [True] and not r.success and "object mask IoU" in r.message
+
+
 def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
     s = make_scene("drawer", 2, 77, 96)
     real = pipeline._joint
@@ -383,3 +410,28 @@ def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
     assert "the search's solution kept" in r.stages["object"]["mask_guard"]
     assert r.stages["object"]["mask_iou"] >= 0.5
     assert pipeline.object_mask_iou(r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)) >= 0.5
+
+
+def test_part_seams_and_the_edges_inside_the_object_mask():
+    """Seams are where two parts meet (not the outline); the image's edges
+    are looked for inside the object mask, away from its outline and from
+    the human mask; the edge term is zero when every seam lies on an edge
+    and every edge on a seam, and grows to one when they are apart."""
+    from sqfit.observe.maps import capped_mean_distance, interior_edges, outside_distance, part_seams
+
+    labels = np.zeros((40, 60), int)
+    labels[5:35, 5:30], labels[5:35, 30:55] = 1, 2
+    seams = part_seams(labels)
+    assert set(np.unique(np.nonzero(seams)[1])) == {29, 30} and seams[5:35, 29].all()
+    image = np.zeros((40, 60, 3), np.uint8)
+    image[5:35, 5:30], image[5:35, 30:55] = (90, 40, 40), (90, 40, 160)  # one grey, two colours
+    human = np.zeros((40, 60), bool)
+    human[:, 45:] = True
+    edges, interior = interior_edges(image, labels > 0, human, margin_px=3)
+    cols = set(np.unique(np.nonzero(edges)[1]))
+    assert cols and cols <= {28, 29, 30, 31} and not interior[:, 42:].any() and not interior[:8].any()
+    d = outside_distance(edges)
+    assert capped_mean_distance(seams & interior, d, 8.0) < 0.15
+    moved = part_seams(np.where(labels > 0, 1 + (np.arange(60)[None, :] >= 15), 0)) & interior
+    assert capped_mean_distance(moved, d, 8.0) == pytest.approx(1.0)
+    assert capped_mean_distance(np.zeros_like(edges), d, 8.0) == 0.0

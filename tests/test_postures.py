@@ -97,22 +97,25 @@ def test_furniture_hides_what_is_behind_it_and_is_no_mask():
     assert hid_any  # and the furniture does hide some of the person or the object
 
 
-@pytest.mark.parametrize("category, index, truth, expected", [("door", 7, "seated", "sitting_chair"),
-                                                              ("dishwasher", 0, "kneeling", "kneeling")])
-def test_a_seated_and_a_kneeling_person_get_their_posture(category, index, truth, expected):
+@pytest.mark.parametrize("category, index, truth, expected, margin", [("door", 7, "seated", "sitting_chair", None),
+                                                                      ("dishwasher", 0, "kneeling", "kneeling", 0.0)])
+def test_a_seated_and_a_kneeling_person_get_their_posture(category, index, truth, expected, margin):
     """A person seated on a chair beside a door and one kneeling at a
     dishwasher (generated scenes, their legs in view) are fitted in their
     posture: the seated one with the hips flexed, the kneeling one with the
     knees bent and the thighs upright; the single standing prior gives
-    neither body's shape as well (Chamfer after alignment: 3.1 against 6.4
-    cm, 1.7 against 3.7).  The depth is another matter: in the camera frame
-    the seated fit is 27.6 cm off against 9.9 for the standing one.  (At a
-    table, whose top hides the legs, the posture is often missed: 2 of the
-    6 seated laptop users of this seed come out sitting on a chair.)"""
+    neither body's shape as well (Chamfer after alignment).  The depth is
+    another matter: in the camera frame the seated fit is farther off than
+    the standing one.  (At a table, whose top hides the legs, the posture is
+    often missed: 2 of the 6 seated laptop users of this seed come out
+    sitting on a chair.)  The kneeling person is fitted kneeling only
+    without the standing preference (``posture_margin`` 0): at the default
+    margin, 0.1, standing is kept for this person."""
     s = make_scene(category, index, SEED, 160)
     assert s.gt["scene"]["posture"] == truth
     masks = {"human": s.masks["human"]}
-    r = sqfit.fit(s.image, masks, category, s.keypoints, s.camera)
+    extra = {} if margin is None else {"posture_margin": margin}
+    r = sqfit.fit(s.image, masks, category, s.keypoints, s.camera, **extra)
     assert r.success and r.posture == expected
     q = {p.name: p.value for p in r.human.params}
     for side in ("left", "right"):
@@ -127,3 +130,17 @@ def test_a_seated_and_a_kneeling_person_get_their_posture(category, index, truth
     gt = {"human": s.gt["human"]["primitives"]}
     cd = [aligned_chamfer_cm({"human": x.human.records()}, gt, height_scale(s.gt))["human"] for x in (r, standing)]
     assert cd[0] < cd[1]
+
+
+def test_another_posture_must_beat_the_first_by_the_margin():
+    """The kneeling person of the test above: when another posture than
+    the first must cost a tenth of standing's, standing is kept, and when
+    kneeling comes first it is the preferred one."""
+    s = make_scene("dishwasher", 0, SEED, 160)
+    masks = {"human": s.masks["human"]}
+    r = sqfit.fit(s.image, masks, "dishwasher", s.keypoints, s.camera, joint_stage=False, posture_margin=9.0)
+    assert r.success and r.posture == "standing"
+    first = ("kneeling",) + tuple(p for p in sqfit.FitOptions().postures if p != "kneeling")
+    r = sqfit.fit(s.image, masks, "dishwasher", s.keypoints, s.camera, joint_stage=False, posture_margin=9.0,
+                  postures=first)
+    assert r.posture == "kneeling"

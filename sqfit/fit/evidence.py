@@ -186,5 +186,6 @@ def conditions(obs, options, template, human_fitted, part_labels=None, regressio
         "joint_stage": lambda: options.joint_stage,
         "object_optimised": lambda: flags.optimise_object,
         "regression": lambda: regression is not None and template is not None and bool(template.leaves),
+        "moving_parts": lambda: template is not None and bool(template.leaves) and not flags.rigid,
     }
     return lambda name: bool(tests[name]())

@@ -143,12 +143,16 @@ def pose_stage(h, obs, options, stage, uses, candidates, info):
                                     evidence.StageEvidence(obs, options, stage, posture=name))
                 for name in options.postures}
     pairs = [(name, in_posture(Q, h, name)) for Q in candidates for name in options.postures]
+
+    def cost(s):  # another posture than the first must beat it by posture_margin
+        return s[1][1]["cost"] * (1.0 if s[0] == options.postures[0] else 1.0 + options.posture_margin)
+
     if len(pairs) > 2:
-        screened = [(name, _solve(problems[name], Q, options.posture_screen_nfev, info)) for name, Q in pairs]
-        screened.sort(key=lambda s: s[1][1]["cost"])
+        screened = sorted(((name, _solve(problems[name], Q, options.posture_screen_nfev, info)) for name, Q in pairs),
+                          key=cost)
         pairs = [(name, s[0]) for name, s in screened[:2]]
     solved = [(name, _solve(problems[name], Q, getattr(options, stage.budget), info)) for name, Q in pairs]
-    return min(solved, key=lambda s: s[1][1]["cost"])
+    return min(solved, key=cost)
 
 
 def fit_human(h, obs, options):

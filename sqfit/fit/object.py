@@ -75,9 +75,24 @@ def make_search(t, obs, options, ph, regression=None):
     search.inputs.values["contact_p"] = gate_values(search.contact)
     search.inputs.values.update(handle_inputs(obs, options, search.contact))
     search.inputs.values["K"] = obs.camera.K
+    if any(u.term == "search_edges" for u in uses):
+        search.inputs.values.update(edge_inputs(obs, options))
     if regression is not None:
         search.inputs.values["regressor_parts"] = evidence.part_estimates(t, regression, options)
     return search
+
+
+def edge_inputs(obs, options):
+    """The edge term's inputs on this view of the image: the edges inside
+    the object mask, the region looked in, the distance to the nearest
+    edge and the cap, scaled from 256 px."""
+    from ..observe.maps import interior_edges, outside_distance
+
+    scale = max(obs.image.shape[:2]) / 256.0
+    edges, interior = interior_edges(obs.image, obs.masks["object"], obs.masks.get("human"),
+                                     max(1, round(options.edge_margin_px * scale)), options.edge_thresholds)
+    return {"interior_edges": edges, "edge_interior": interior, "edge_distance": outside_distance(edges),
+            "edge_cap": options.edge_cap_px * scale}
 
 
 def hypotheses(search, options, regression=None):

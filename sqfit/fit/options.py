@@ -35,6 +35,8 @@ class Weights:
     search_front: float = 0.2  # the object's front against the category's direction from the person
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
+    search_edges: float = 0.0  # rendered part seams against the image's edges inside the object mask, both ways
+    # (off: at the true pose it places the part states worse than the masks alone; docs/results.md)
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
     search_handle: float = 0.0  # handle categories: a detected wrist on a moving part's projected handle (off:
     # on the development scenes it did not improve part states; docs/results.md)
@@ -112,12 +114,14 @@ class FitOptions:
     joint_accept_slack: float = 0.02
     object_iou_min: float = 0.5  # an accepted object covers its mask with at least this IoU ...
     object_iou_min_pixels: int = 200  # ... when the mask has at least this many pixels (else the fit fails)
+    image_fallback: bool = True  # ... after the search once more without the person's priors (recipes.PERSON_PRIORS)
     object_iou_margin_px: float = 3.0  # the human mask, grown by this at 256 px, may hide the object's silhouette
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     postures: tuple = ("standing", "sitting_chair", "sitting_floor", "kneeling", "squatting", "bending",
                        "reaching_up")  # the pose prior's means (sqfit/templates/data/postures.json), each tried
     posture_screen_nfev: int = 6  # the pose stage tries every posture this long, then finishes the best two
+    posture_margin: float = 0.1  # another posture than the first (standing) must have a cost lower by this fraction
     contact_gating: bool = True  # the contact probabilities weight contact, reach, HOI and front per hand
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
@@ -126,6 +130,9 @@ class FitOptions:
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
     coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances
     contour_margin_px: int = 3  # contour points this near the other model's mask are left out (maybe occluded)
+    edge_cap_px: float = 8.0  # the edge term's distances are capped at this, at 256 px
+    edge_margin_px: int = 3  # the edge term looks this far inside the object mask and away from the human's
+    edge_thresholds: tuple = (20, 50)  # Canny's low and high thresholds for the edge term (each colour channel)
     proxy_erode_px: int = 3  # the IUV proxy's seeds: each part's expected region eroded by this
     reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
     reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond

@@ -49,7 +49,8 @@ def run(obs, options, category, id=None):
     result.human = h.pose(ph) if ph is not None else None
     result.object = t.pose(po) if po is not None else None
     if result.success and candidates and options.flags.optimise_object:
-        _mask_guard(result, t, candidates, obs, options)
+        if not _mask_guard(result, t, candidates, obs, options) and options.image_fallback and ph is not None:
+            _image_only_search(result, t, obs, options, ph)
     return _checked(result)
 
 
@@ -86,9 +87,10 @@ def _mask_guard(result, template, candidates, obs, options):
     """The object must explain its own mask: with a mask of at least
     ``object_iou_min_pixels``, the first candidate (the joint stage's
     solution, then the search's) whose IoU reaches ``object_iou_min`` is
-    kept; if none does, the fit fails with that reason."""
+    kept; if none does, the fit fails with that reason.  Returns whether
+    the result stands."""
     if int(obs.masks["object"].sum()) < options.object_iou_min_pixels:
-        return
+        return True
     ious = []
     for P in candidates:
         model = result.object if P is candidates[0] else template.pose(P)
@@ -99,11 +101,32 @@ def _mask_guard(result, template, candidates, obs, options):
             if len(ious) > 1:
                 result.stages["object"]["mask_guard"] = (f"the joint stage's object had mask IoU {ious[0]:.2f}; "
                                                          f"the search's solution kept")
-            return
+            return True
     result.stages["object"]["mask_iou"] = max(ious)
     result.success = False
     result.message = (f"object mask IoU {max(ious):.3f} < object_iou_min {options.object_iou_min:g}: "
                       f"no pose found explains the object mask")
+    return False
+
+
+def _image_only_search(result, template, obs, options, ph):
+    """When no candidate explains the object mask, the priors from the
+    person (:data:`~sqfit.fit.recipes.PERSON_PRIORS`: where a touched or
+    watched object should be) have won over the image: the object search
+    runs again without them, and its solution is kept, the fit a success
+    again, if it explains the mask; the joint stage is not run again."""
+    iou_before = result.stages["object"]["mask_iou"]
+    po, info, _ = fit_object(template, obs, options.with_overrides(**{w: 0.0 for w in recipes.PERSON_PRIORS}), ph)
+    model = template.pose(po)
+    iou = object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale)
+    result.stages["object"]["image_only"] = {"seconds": info["seconds"], "evaluations": info["evaluations"],
+                                             "mask_iou": iou}
+    if iou < options.object_iou_min:
+        return
+    result.object, result.success, result.message = model, True, ""
+    result.stages["object"]["mask_iou"] = iou
+    result.stages["object"]["mask_guard"] = (f"no solution explained the object mask (IoU {iou_before:.2f}); the "
+                                             f"search without the person's priors kept")
 
 
 def _joint(h, ph, t, po, obs, options, search, result):

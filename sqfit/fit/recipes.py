@@ -115,6 +115,7 @@ CONDITIONS = {
     "object_mask": "an object mask was given",
     "object_optimised": "the variant optimises the object (all but regressor_only)",
     "regression": "the fit uses the regressor and the object has moving parts",
+    "moving_parts": "the object has moving parts and the variant moves them (not rigid)",
 }
 
 #: What a stage starts from.
@@ -148,6 +149,7 @@ STAGES = (
         Use("search_silhouette", "search_silhouette"),
         Use("search_coverage", "search_coverage"),
         Use("search_parts", "search_parts"),
+        Use("search_edges", "search_edges", when=("moving_parts",)),
         Use("scale_prior", "search_scale_prior"),
         Use("part_prior", "search_part_prior", when=("regression",)),
         Use("handle", "search_handle", when=("keypoints", "hoi", "handle_category")),
@@ -177,6 +179,13 @@ STAGES = (
         Use("object_keypoints", "object_keypoints", when=("object_keypoints",)),
     ), accept="image_not_worse", when=("object_mask", "joint_stage", "object_optimised")),
 )
+
+
+#: The object search's weights that come from the person, not the image:
+#: where a touched or watched object should be.  When no solution explains
+#: the object mask, the search runs again with these at 0
+#: (``FitOptions.image_fallback``; :func:`sqfit.fit.pipeline.run`).
+PERSON_PRIORS = ("search_front", "search_contact", "search_handle")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from .problem import NumericInputs
 from .terms import TERMS, sum_of_squares
 
 #: The search's image terms (the rest are priors).
-IMAGE_TERMS = ("search_silhouette", "search_coverage", "search_parts")
+IMAGE_TERMS = ("search_silhouette", "search_coverage", "search_parts", "search_edges")
 _SCALES = ("sx", "sy", "sz")
 
 

@@ -72,3 +72,47 @@ def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
     if markers.max() == 0:
         return np.zeros(m.shape, np.int32)
     return watershed(edges, markers, mask=m).astype(np.int32)
+
+
+def interior_edges(image, object_mask, human_mask=None, margin_px=3, thresholds=(30, 80)):
+    """The image's edges inside the object mask: Canny edges of each colour
+    channel of the lightly smoothed image at ``thresholds`` (low, high), kept only where the
+    object mask reaches ``margin_px`` pixels around and the human mask does
+    not come within ``margin_px`` (there an edge may be the outline or the
+    person's).  These are the seams between parts, and the creases, that
+    the object itself shows.  Returns ``(edges, interior)``, both (H, W)
+    bool: the edges, and the region they were looked for in."""
+    import cv2
+
+    k = np.ones((2 * margin_px + 1,) * 2, np.uint8)
+    interior = cv2.erode(np.asarray(object_mask, np.uint8), k).astype(bool)
+    if human_mask is not None:
+        interior &= ~cv2.dilate(np.asarray(human_mask, np.uint8), k).astype(bool)
+    blurred = cv2.GaussianBlur(np.asarray(image, np.uint8), (3, 3), 0.8)
+    edges = np.zeros(interior.shape, bool)
+    for c in range(blurred.shape[2]):  # a seam between parts of one grey can still differ in colour
+        edges |= cv2.Canny(np.ascontiguousarray(blurred[:, :, c]), *thresholds).astype(bool)
+    edges &= interior
+    return edges, interior
+
+
+def part_seams(labels):
+    """Pixels (H, W) bool where two different parts meet in a label image
+    (labels >= 1, 0 for background): both pixels of each pair of
+    4-neighbours with different non-zero labels."""
+    lab = np.asarray(labels)
+    out = np.zeros(lab.shape, bool)
+    for a, b, sa, sb in ((lab[:, :-1], lab[:, 1:], (slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                         (lab[:-1], lab[1:], (slice(None, -1),), (slice(1, None),))):
+        seam = (a != b) & (a > 0) & (b > 0)
+        out[sa] |= seam
+        out[sb] |= seam
+    return out
+
+
+def capped_mean_distance(points, distance, cap):
+    """The mean of ``distance`` (H, W) over the pixels ``points`` (H, W)
+    bool, each capped at ``cap`` and divided by it (0 without points)."""
+    d = distance[points]
+    return float(np.minimum(d, cap).mean() / cap) if d.size else 0.0
+

@@ -1,4 +1,5 @@
-"""Image terms: keypoints, silhouettes, contour coverage and part masks.
+"""Image terms: keypoints, silhouettes, contour coverage, part masks and
+the image's edges.
 
 The CasADi terms look up distance maps at projected surface samples; the
 ``search_*`` terms count the fast renderer's pixels (numbers only).  Pixel
@@ -11,6 +12,7 @@ import math
 
 import numpy as np
 
+from ...observe.maps import capped_mean_distance, outside_distance, part_seams
 from ..pointwise import concat
 from . import formulas as f
 from .registry import register
@@ -128,3 +130,19 @@ def search_parts(ctx, inputs):
         return []
     known = inputs.array("object_mask") & (labels > 0)
     return _fraction(np.count_nonzero(known & (ctx.object.labels != labels)), inputs)
+
+
+@register("search_edges", numeric=True)
+def search_edges(ctx, inputs):
+    """The rendered seams between parts against the image's edges inside
+    the object mask (:func:`~sqfit.observe.maps.interior_edges`), both
+    ways: the seams' mean distance to an edge, and the edges' mean distance
+    to a seam, each capped at ``edge_cap`` pixels and divided by it.  A
+    model that shows a seam where the image shows none pays, and so does
+    one that hides a seam the image shows."""
+    interior, edges = inputs.array("edge_interior"), inputs.array("interior_edges")
+    cap = inputs.array("edge_cap")
+    seams = part_seams(ctx.object.labels) & interior
+    to_edge = capped_mean_distance(seams, inputs.array("edge_distance"), cap)
+    to_seam = capped_mean_distance(edges, outside_distance(seams), cap) if edges.any() else 0.0
+    return [math.sqrt(to_edge), math.sqrt(to_seam)]
