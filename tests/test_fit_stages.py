@@ -427,7 +427,7 @@ def test_part_seams_and_the_edges_inside_the_object_mask():
     image[5:35, 5:30], image[5:35, 30:55] = (90, 40, 40), (90, 40, 160)  # one grey, two colours
     human = np.zeros((40, 60), bool)
     human[:, 45:] = True
-    edges, interior = interior_edges(image, labels > 0, human, margin_px=3)
+    edges, interior = interior_edges(image, labels > 0, human, 3, FitOptions().edge_thresholds)
     cols = set(np.unique(np.nonzero(edges)[1]))
     assert cols and cols <= {28, 29, 30, 31} and not interior[:, 42:].any() and not interior[:8].any()
     d = outside_distance(edges)

@@ -94,7 +94,7 @@ def _mask_guard(result, template, candidates, obs, options):
     ious = []
     for P in candidates:
         model = result.object if P is candidates[0] else template.pose(P)
-        ious.append(object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale))
+        ious.append(_guard_iou(model, obs, options))
         if ious[-1] >= options.object_iou_min:
             result.object = model
             result.stages["object"]["mask_iou"] = ious[-1]
@@ -109,6 +109,12 @@ def _mask_guard(result, template, candidates, obs, options):
     return False
 
 
+def _guard_iou(model, obs, options):
+    """The mask guard's IoU of a posed object (the human mask grown by
+    ``object_iou_margin_px`` may hide it)."""
+    return object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale)
+
+
 def _image_only_search(result, template, obs, options, ph):
     """When no candidate explains the object mask, the priors from the
     person (:data:`~sqfit.fit.recipes.PERSON_PRIORS`: where a touched or
@@ -118,7 +124,7 @@ def _image_only_search(result, template, obs, options, ph):
     iou_before = result.stages["object"]["mask_iou"]
     po, info, _ = fit_object(template, obs, options.with_overrides(**{w: 0.0 for w in recipes.PERSON_PRIORS}), ph)
     model = template.pose(po)
-    iou = object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale)
+    iou = _guard_iou(model, obs, options)
     result.stages["object"]["image_only"] = {"seconds": info["seconds"], "evaluations": info["evaluations"],
                                              "mask_iou": iou}
     if iou < options.object_iou_min:

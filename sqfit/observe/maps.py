@@ -74,12 +74,12 @@ def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
     return watershed(edges, markers, mask=m).astype(np.int32)
 
 
-def interior_edges(image, object_mask, human_mask=None, margin_px=3, thresholds=(30, 80)):
+def interior_edges(image, object_mask, human_mask, margin_px, thresholds):
     """The image's edges inside the object mask: Canny edges of each colour
-    channel of the lightly smoothed image at ``thresholds`` (low, high), kept only where the
-    object mask reaches ``margin_px`` pixels around and the human mask does
-    not come within ``margin_px`` (there an edge may be the outline or the
-    person's).  These are the seams between parts, and the creases, that
+    channel of the lightly smoothed image at ``thresholds`` (low, high),
+    kept only where the object mask reaches ``margin_px`` pixels around and
+    the human mask (may be None) does not come within ``margin_px`` (there
+    an edge may be the outline or the person's).  These are the seams between parts, and the creases, that
     the object itself shows.  Returns ``(edges, interior)``, both (H, W)
     bool: the edges, and the region they were looked for in."""
     import cv2
@@ -102,11 +102,12 @@ def part_seams(labels):
     4-neighbours with different non-zero labels."""
     lab = np.asarray(labels)
     out = np.zeros(lab.shape, bool)
-    for a, b, sa, sb in ((lab[:, :-1], lab[:, 1:], (slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                         (lab[:-1], lab[1:], (slice(None, -1),), (slice(1, None),))):
-        seam = (a != b) & (a > 0) & (b > 0)
-        out[sa] |= seam
-        out[sb] |= seam
+    across = (lab[:, :-1] != lab[:, 1:]) & (lab[:, :-1] > 0) & (lab[:, 1:] > 0)
+    out[:, :-1] |= across
+    out[:, 1:] |= across
+    down = (lab[:-1] != lab[1:]) & (lab[:-1] > 0) & (lab[1:] > 0)
+    out[:-1] |= down
+    out[1:] |= down
     return out
 
 
@@ -115,4 +116,3 @@ def capped_mean_distance(points, distance, cap):
     bool, each capped at ``cap`` and divided by it (0 without points)."""
     d = distance[points]
     return float(np.minimum(d, cap).mean() / cap) if d.size else 0.0
-
