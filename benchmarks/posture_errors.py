@@ -7,7 +7,8 @@ per ground-truth posture (``gt["scene"]["posture"]``: standing, squatting,
 seated, kneeling), the number of fitted scenes, the median human Chamfer
 in the camera frame and after alignment (cm, ``sqfit eval``'s metrics), its
 ratio to the standing people's, and how often each pose-prior posture was
-kept (``stages["human"]["posture"]``).
+kept (``stages["human"]["posture"]``).  With two folders or more, also the
+scenes whose kept posture differs between the first two.
 """
 
 import argparse
@@ -61,6 +62,28 @@ def main(argv=None):
             cd, al = np.median([r[1] for r in rs]), np.median([r[2] for r in rs])
             kept = ", ".join(f"{k} {v}" for k, v in collections.Counter(r[3] for r in rs).most_common())
             print(f"| {name} | {len(rs)} | {cd:.1f} | {al:.1f} | {cd / base:.2f} | {kept} |")
+    if len(args.results) >= 2:
+        _changes(ds, *args.results[:2])
+
+
+def _kept(folder):
+    """``{id: posture kept}`` of the fitted scenes of a results folder."""
+    out = {}
+    for f in Path(folder).glob("*.json"):
+        r = json.loads(f.read_text()) if not f.name.endswith(".error.json") and f.name != "batch.json" else {}
+        if r.get("success"):
+            out[r["id"]] = r["stages"]["human"].get("posture", "standing")
+    return out
+
+
+def _changes(ds, first, second):
+    """The scenes whose kept posture differs between two results folders."""
+    a, b = _kept(first), _kept(second)
+    print(f"\nscenes whose posture differs ({first} | {second}):\n")
+    print("| scene | posture (truth) | first | second |\n|---|---|---|---|")
+    for sid in sorted(i for i in a if i in b and a[i] != b[i]):
+        truth = ds.sample(sid).gt["scene"].get("posture", "standing")
+        print(f"| {sid} | {truth} | {a[sid]} | {b[sid]} |")
 
 
 if __name__ == "__main__":
