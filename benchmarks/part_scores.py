@@ -5,7 +5,8 @@
 For each results folder of ``sqfit batch`` on a dataset of ``sqfit synth``:
 the fitted and failed scenes, the median part-state error over every moving
 part (degrees, or cm for prismatic parts), the median rotation error
-(degrees) and the flip rate (rotation error above 90 degrees).  Each folder
+(degrees), the flip rate (rotation error above 90 degrees) and the root's
+offset from its true position (cm).  Each folder
 after the first is also compared scene by scene with the first: the share
 of scenes whose mean part error is more than 2 lower (better) or higher
 (worse), and the mean change.  ``sqfit eval`` gives these and much more, but
@@ -34,7 +35,8 @@ def scores(dataset, folder):
             continue
         gt = json.loads((Path(dataset) / "samples" / r["id"] / "gt.json").read_text())["object"]
         errors = part_state_errors(r["object"]["part_states"], gt["part_states"], gt["joint_types"])
-        out[r["id"]] = (list(errors.values()), rotation_error_deg(r["object"]["rotation"], gt["rotation"]))
+        move = 100.0 * float(np.linalg.norm(np.subtract(r["object"]["translation"], gt["translation"])))
+        out[r["id"]] = (list(errors.values()), rotation_error_deg(r["object"]["rotation"], gt["rotation"]), move)
     failed += len(list(Path(folder).glob("*.error.json")))
     return out, failed
 
@@ -45,12 +47,13 @@ def main():
     ap.add_argument("results", nargs="+")
     args = ap.parse_args()
     base = None
-    print("| results | fitted | failed | part median | rot. median | flips | part better / worse (paired) | "
-          "mean paired change |\n|---|---|---|---|---|---|---|---|")
+    print("| results | fitted | failed | part median | rot. median | flips | root offset median / mean (cm) | part better / worse (paired) | "
+          "mean paired change |\n|---|---|---|---|---|---|---|---|---|")
     for folder in args.results:
         s, failed = scores(args.dataset, folder)
-        parts = [e for p, _ in s.values() for e in p]
-        rot = np.array([r for _, r in s.values()])
+        parts = [e for p, _, _ in s.values() for e in p]
+        rot = np.array([r for _, r, _ in s.values()])
+        move = np.array([m for _, _, m in s.values()])
         paired = ""
         if base is None:
             base = s
@@ -59,7 +62,7 @@ def main():
             d = np.array([np.mean(s[i][0]) - np.mean(base[i][0]) for i in ids])
             paired = f"{np.mean(d < -2):.2f} / {np.mean(d > 2):.2f} | {d.mean():+.1f}"
         print(f"| {Path(folder).name} | {len(s)} | {failed} | {np.median(parts):.1f} | {np.median(rot):.1f} | "
-              f"{np.mean(rot > 90):.2f} | {paired or ' | '} |")
+              f"{np.mean(rot > 90):.2f} | {np.median(move):.0f} / {move.mean():.0f} | {paired or ' | '} |")
 
 
 if __name__ == "__main__":

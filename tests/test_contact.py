@@ -121,3 +121,34 @@ def test_an_image_without_keypoints_or_person_has_no_hand_evidence():
     assert person_height_px(obs) == 120.0
     h = handle_inputs(obs, FitOptions(), {"left": 0.5, "right": 0.5})
     assert np.all(h["hand_gates"] == 0.0) and h["hand_sigma"][0] == pytest.approx(0.05 * 120)
+
+
+def test_reach_asks_for_the_nearer_hand_when_both_seem_to_touch():
+    """A hand over the object's mask in the image may be a metre in front of
+    it: with ``reach_hands="nearer"`` (the default) an object at one wrist
+    is within reach although the other wrist is far from it, where
+    ``"each"`` makes both hands pay; the contact term stays per hand."""
+    import sqfit
+    from sqfit.fit.context import HumanPose, ObjectPose, TermContext
+    from sqfit.fit.problem import NumericInputs
+    from sqfit.fit.scene import hoi_statistics
+    from sqfit.fit.terms import TERMS
+
+    h, t = sqfit.load_template("human"), sqfit.load_template("microwave")
+    P, Po = h.parameters(), t.parameters()
+    P.set("tz", 3.0)
+    P.set("right_upper_arm.rz", -1.2)  # the right arm out to the side
+    human = HumanPose(h, P.values())
+    left = np.asarray(human.wrists, float)[0]
+    for k, a in enumerate("xyz"):
+        Po.set(f"t{a}", left[k] + (0.25 if a == "z" else 0.0))  # just behind the left wrist
+    inputs = NumericInputs({"contact_p": [1.0, 1.0, 1.0]})
+    out = {}
+    for hands in ("each", "nearer"):
+        ctx = TermContext(FitOptions(reach_hands=hands), t, hoi_statistics()["microwave"], human, ObjectPose(t, Po.values()))
+        d = np.asarray(ctx.wrist_distances, float)
+        out[hands] = {k: np.asarray(TERMS[k](ctx, inputs), float) for k in ("reach", "contact")}
+    assert d[0] < 0.1 and d[1] > FitOptions().reach_m + 0.2  # one wrist at the object, one well beyond reach
+    assert np.any(out["each"]["reach"] > 0.5) and np.allclose(out["nearer"]["reach"], 0.0)
+    assert np.allclose(out["each"]["contact"], out["nearer"]["contact"]) and len(out["nearer"]["contact"]) == 2
+    assert FitOptions().reach_hands == "nearer"

@@ -123,6 +123,7 @@ class FitOptions:
     posture_screen_nfev: int = 6  # the pose stage tries every posture this long, then finishes the best two
     posture_margin: float = 0.1  # another posture than the first (standing) must have a cost lower by this fraction
     contact_gating: bool = True  # the contact probabilities weight contact, reach, HOI and front per hand
+    reach_hands: str = "nearer"  # reach of the nearer wrist at either hand's probability ("each": per hand)
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
@@ -143,6 +144,8 @@ class FitOptions:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.reach_hands not in ("nearer", "each"):
+            raise ValueError(f"reach_hands must be 'nearer' or 'each', got {self.reach_hands!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         for name in self.postures:

@@ -16,12 +16,16 @@ def contact_gates(inputs):
     return inputs.array("contact_p", (3,))
 
 
-def _per_hand(ctx, inputs, formula):
+def _per_hand(ctx, inputs, formula, nearer=False):
     """``formula(d)`` of each wrist's distance at that hand's contact
-    probability; without ``contact_gating``, of the nearer wrist's alone."""
+    probability; with ``nearer``, of the nearer wrist's at the probability
+    that either hand touches; without ``contact_gating``, of the nearer
+    wrist's alone."""
     if not ctx.options.contact_gating:
         return formula(ctx.wrist_distance)
     p = contact_gates(inputs)
+    if nearer:
+        return f.gated_residuals(formula(ctx.wrist_distance), p[2])
     return [r for k, d in enumerate(ctx.wrist_distances) for r in f.gated_residuals(formula(d), p[k])]
 
 
@@ -48,7 +52,7 @@ def reach(ctx, inputs):
     """The object within reach of each wrist, unbounded beyond, at that
     hand's contact probability."""
     o = ctx.options
-    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m))
+    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m), o.reach_hands == "nearer")
 
 
 @register("handle")
