@@ -435,3 +435,27 @@ def test_part_seams_and_the_edges_inside_the_object_mask():
     moved = part_seams(np.where(labels > 0, 1 + (np.arange(60)[None, :] >= 15), 0)) & interior
     assert capped_mean_distance(moved, d, 8.0) == pytest.approx(1.0)
     assert capped_mean_distance(np.zeros_like(edges), d, 8.0) == 0.0
+
+
+@pytest.mark.parametrize("cat, idx", [("trashcan", 9), ("door", 4)])
+def test_the_persons_floor_gives_the_search_a_high_or_low_cameras_elevation(cat, idx):
+    """A camera 64 degrees above the floor (the trashcan) or 19 below it (the
+    door, with a seated person): the fitted person's up axis tells the
+    search the elevation the regressor and the fixed grid (5 and 25 degrees)
+    miss, and a rotation start near the truth is among the hypotheses."""
+    from sqfit.fit.object import hypotheses, person_elevation
+    from sqfit.geometry.rotations import rotation_angle_between
+    from sqfit.geometry.view import view_angles
+
+    s, t, P = clean_object_scene(cat, idx)
+    assert abs(s.gt["scene"]["elevation_deg"]) > 15
+    human = HumanPose(sqfit.load_template("human"), human_pose(s).values())
+    search = object_search(t, s, human=human)
+    R_true = matrix_from_axis_angle([P[f"rot_{a}"].value for a in "xyz"])
+    truth = view_angles(R_true, search.mask_geometry[1])[1]
+    assert abs(person_elevation(search) - truth) < math.radians(3)
+    errors = {}
+    for on in (True, False):
+        opts = FitOptions(person_elevation=on, regressor=False)
+        errors[on] = min(math.degrees(rotation_angle_between(R, R_true)) for R, _ in hypotheses(search, opts))
+    assert errors[True] < 10 < errors[False]

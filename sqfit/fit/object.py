@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..geometry.camera import Camera
-from ..geometry.view import view_rotation
+from ..geometry.view import view_angles, view_rotation
 from . import evidence, recipes
 from .contact import contact_probabilities, gate_values, handle_inputs
 from .context import HumanPose
@@ -100,15 +100,29 @@ def hypotheses(search, options, regression=None):
     translation set later): the blind grid of yaws and elevations, or with a
     :class:`~sqfit.regressor.Regression` its most probable yaws along the
     mask's ray at its elevation and the grid's, with its size and part
-    states."""
+    states.  The camera's elevation over the fitted person's floor
+    (:func:`person_elevation`) is tried too when it is far from all of
+    these (a high or a low camera)."""
     sp = search.space
+    elevations = [*([regression.elevation] if regression is not None else []), *np.radians(options.elevation_hypotheses)]
+    person = person_elevation(search) if options.person_elevation else None
+    if person is not None and min(abs(person - e) for e in elevations) > np.radians(options.person_elevation_gap):
+        elevations.append(person)
     if regression is None:
         return [(R, sp.start(R, np.zeros(3)))
-                for R in rotation_hypotheses(options.yaw_hypotheses, options.elevation_hypotheses)]
-    elevations = [regression.elevation, *np.radians(options.elevation_hypotheses)]
+                for R in rotation_hypotheses(options.yaw_hypotheses, np.degrees(elevations))]
     return [(R, regression_vector(sp, regression, R))
             for theta in regression.hypothesis_yaws(options.regressor_mass, options.regressor_min_yaws)
             for R in (view_rotation(theta, e, regression.ray) for e in elevations)]
+
+
+def person_elevation(search):
+    """The camera's elevation (radians) over the floor the fitted person
+    stands on, seen along the object mask's ray: the elevation of an
+    upright object there; None without a person."""
+    if search.ctx.human is None:
+        return None
+    return float(view_angles(np.asarray(search.ctx.human.R, float), search.mask_geometry[1])[1])
 
 
 def regression_vector(space, regression, R):

@@ -85,7 +85,9 @@ class FitOptions:
     max_nfev_orientation: int = 30  # residual evaluations of the human's orientation stage, per start
     max_nfev: int = 40  # residual evaluations per CasADi least-squares solve (scipy's max_nfev)
     yaw_hypotheses: int = 24  # object rotation hypotheses about the up axis
-    elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees
+    elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees ...
+    person_elevation: bool = False  # ... and the camera's elevation over the fitted person's floor, when
+    person_elevation_gap: float = 10.0  # ... it is more than this many degrees from every other one tried
     keep_hypotheses: int = 3  # refined fully
     search_coarse_evals: int = 40  # NLopt evaluations of translation and size per coarse hypothesis
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
