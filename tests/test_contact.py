@@ -152,3 +152,27 @@ def test_reach_asks_for_the_nearer_hand_when_both_seem_to_touch():
     assert np.any(out["each"]["reach"] > 0.5) and np.allclose(out["nearer"]["reach"], 0.0)
     assert np.allclose(out["each"]["contact"], out["nearer"]["contact"]) and len(out["nearer"]["contact"]) == 2
     assert FitOptions().reach_hands == "nearer"
+
+
+def test_a_missing_wrist_is_judged_by_its_elbow_unless_every_wrist_is_missing():
+    """A wrist the detector missed (hidden by the object, say) while it found
+    the other: the elbow's gap less a forearm decides; with no wrist at all
+    both hands stay undecided (the keypoints say nothing of the hands)."""
+    o = FitOptions()
+    LE, RE = COCO17.index("left_elbow"), COCO17.index("right_elbow")
+
+    def probabilities(left_elbow, right_wrist):
+        obs = _obs((0.0, 0.0, 0.0), right_wrist)
+        obs.keypoints[LE] = left_elbow
+        obs.keypoints[RE] = (20.0, 120.0, 1.0)
+        return contact_probabilities(obs, o)
+
+    on = probabilities((145.0, 150.0, 1.0), (20.0, 150.0, 1.0))  # the elbow 5 px from the mask
+    assert on["from"] == {"left": "elbow", "right": "wrist"} and on["left"] > 0.8
+    assert on["gaps"]["left"] == 0.0  # within a forearm (0.146 x 200 px) of the mask
+    far = probabilities((20.0, 150.0, 1.0), (20.0, 150.0, 1.0))  # 130 px off: two forearms beyond
+    assert far["left"] < 0.05 and far["gaps"]["left"] == pytest.approx(0.955 * 130 / 200 - 0.146, abs=0.01)
+    none = probabilities((145.0, 150.0, 1.0), (0.0, 0.0, 0.0))  # no wrist detected at all
+    assert none["left"] == none["right"] == 0.5 and none["from"] == {"left": None, "right": None}
+    off = contact_probabilities(_obs((0.0, 0.0, 0.0), (20.0, 150.0, 1.0)), FitOptions(contact_forearm=0))
+    assert off["left"] == 0.5 and off["from"]["left"] is None

@@ -4,12 +4,17 @@ the contact, reach and HOI terms (it does not come from the category).
 The evidence is 2D: the distance of each detected wrist to the object mask,
 in units of the person's height in the image (a hand is about a tenth of
 it), read from the mask's outside-distance map.  A wrist on or beside the
-mask is likely in contact, one a body length away is not.  A wrist the
-detector missed (confidence 0) leaves that hand undecided: probability 0.5,
-its terms at half weight.
+mask is likely in contact, one a body length away is not.
 
-The depth of the hand against the object's
-visible surface is not used: a person standing in front of the object, with
+A wrist the detector missed (confidence 0) while it found the other one
+(hidden by the object, often, or by the person's own body) is judged from
+its elbow: the elbow's gap less a forearm (``contact_forearm``, 0.146 of
+the height, the Drillis-Contini segment proportion), on a logistic curve
+twice as wide, as the hand may point anywhere from the elbow.  With every
+wrist missing the keypoints say nothing of the hands, and a hand without
+wrist or elbow is undecided too: probability 0.5, its terms at half weight.
+
+The depth of the hand against the object's visible surface is not used: a person standing in front of the object, with
 a hand over its mask in the image, is taken for a person touching it, and
 a hand that touches the object behind the person's back is missed.
 """
@@ -27,6 +32,7 @@ HANDS = ("left", "right")
 #: the handle term ties a touching hand to a handle in these categories.
 HANDLE_INTERACTIONS = ("pull_handle", "open_door", "squat")
 _WRIST = {side: COCO17.index(f"{side}_wrist") for side in HANDS}
+_ELBOW = {side: COCO17.index(f"{side}_elbow") for side in HANDS}
 
 
 def person_height_px(obs):
@@ -41,9 +47,10 @@ def person_height_px(obs):
     return float(1.15 * np.ptp(kp[ok, 1])) if np.count_nonzero(ok) >= 2 else float(max(obs.camera.height, 1))
 
 
-def wrist_gaps(obs):
-    """Per hand, the wrist's distance to the object mask over the person's
-    height in pixels (0 on the mask), or None for a wrist not detected."""
+def wrist_gaps(obs, joint=_WRIST):
+    """Per hand, the wrist's (or with ``joint=_ELBOW`` the elbow's) distance
+    to the object mask over the person's height in pixels (0 on the mask),
+    or None for a keypoint not detected."""
     from ..observe.maps import outside_distance
     from .dense import bilinear
 
@@ -54,22 +61,38 @@ def wrist_gaps(obs):
     height = max(person_height_px(obs), 1.0)
     out = {}
     for side in HANDS:
-        u, v, c = kp[_WRIST[side]]
+        u, v, c = kp[joint[side]]
         out[side] = None if c <= 0 else float(bilinear(dist, np.array([u]), np.array([v]))[0][0] / height)
     return out
 
 
-def contact_probabilities(obs, options):
-    """``{"left": p, "right": p, "gaps": {...}}``: the probability that each
-    hand touches the object, ``1 / (1 + exp((gap - contact_gap) /
-    contact_gap_scale))`` of the wrist's :func:`wrist_gaps`, 0.5 for a
-    wrist not detected."""
+def hand_gaps(obs, options):
+    """``(gaps, sources)``: per hand the gap that decides its contact, the
+    wrist's, or for a missing wrist when the other was found, its elbow's
+    less ``contact_forearm`` (not below 0); the source names which
+    (``"wrist"``, ``"elbow"`` or None: undecided)."""
     gaps = wrist_gaps(obs)
+    sources = {side: "wrist" if gaps[side] is not None else None for side in HANDS}
+    if any(g is not None for g in gaps.values()) and options.contact_forearm > 0:
+        elbows = wrist_gaps(obs, _ELBOW)
+        for side in HANDS:
+            if gaps[side] is None and elbows[side] is not None:
+                gaps[side], sources[side] = max(elbows[side] - options.contact_forearm, 0.0), "elbow"
+    return gaps, sources
+
+
+def contact_probabilities(obs, options):
+    """``{"left": p, "right": p, "gaps": {...}, "from": {...}}``: the
+    probability that each hand touches the object, ``1 / (1 + exp((gap -
+    contact_gap) / scale))`` of its :func:`hand_gaps` gap, ``scale`` being
+    ``contact_gap_scale`` for a wrist's gap and twice that for an elbow's;
+    0.5 for a hand with neither."""
+    gaps, sources = hand_gaps(obs, options)
     out = {}
     for side in HANDS:
-        g = gaps[side]
-        out[side] = 0.5 if g is None else 1.0 / (1.0 + math.exp((g - options.contact_gap) / options.contact_gap_scale))
-    out["gaps"] = gaps
+        g, scale = gaps[side], options.contact_gap_scale * (2.0 if sources[side] == "elbow" else 1.0)
+        out[side] = 0.5 if g is None else 1.0 / (1.0 + math.exp((g - options.contact_gap) / scale))
+    out["gaps"], out["from"] = gaps, sources
     return out
 
 

@@ -128,6 +128,7 @@ class FitOptions:
     reach_hands: str = "nearer"  # reach of the nearer wrist at either hand's probability ("each": per hand)
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
+    contact_forearm: float = 0.146  # a missing wrist's elbow gap less this (of the height; 0: no elbows)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
     handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)

@@ -118,8 +118,10 @@ class FitResult:
     @property
     def contact(self):
         """The probability that each hand touches the object, ``{"left": p,
-        "right": p, "gaps": {...}}`` (:mod:`sqfit.fit.contact`; 0.5 for a
-        wrist not detected), or None when the object stage did not run."""
+        "right": p, "gaps": {...}, "from": {...}}`` (:mod:`sqfit.fit.contact`;
+        "from" names the keypoint each hand was judged by, the wrist or, for a
+        missing wrist, the elbow; 0.5 and None for a hand with neither, or
+        when no wrist was detected), or None when the object stage did not run."""
         return self.stages.get("object", {}).get("contact")
 
     def to_dict(self) -> dict:
