@@ -163,9 +163,9 @@ def refine(search, hyps, options):
     then the IUV proxy's rounds.  Returns ``(loss, z)`` sorted."""
     sp = search.space
     coarse_steps, steps = sp.steps(options.search_steps_coarse), sp.steps(options.search_steps)
+    starts = hyps[: max(options.coarse_hypotheses, options.keep_hypotheses)]
     coarse = sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), options.search_coarse_evals,
-                                     coarse_steps)[::-1] for _, z in hyps[: max(2 * options.keep_hypotheses, 4)]),
-                    key=lambda a: a[0])
+                                     coarse_steps)[::-1] for _, z in starts), key=lambda a: a[0])
     full = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
     refined = sorted((search.optimise(z, full, options.search_evals, steps)[::-1]
                       for _, z in coarse[: options.keep_hypotheses]), key=lambda a: a[0])

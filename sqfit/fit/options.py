@@ -89,7 +89,8 @@ class FitOptions:
     person_elevation: bool = False  # ... and the camera's elevation over the fitted person's floor, when
     person_elevation_gap: float = 10.0  # ... it is more than this many degrees from every other one tried
     keep_hypotheses: int = 3  # refined fully
-    search_coarse_evals: int = 40  # NLopt evaluations of translation and size per coarse hypothesis
+    coarse_hypotheses: int = 12  # the best starts, whose translation and size are fitted ...
+    search_coarse_evals: int = 20  # ... with this many NLopt evaluations each
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
     human_flip: bool = True  # try the 180-degree flipped body orientation too
