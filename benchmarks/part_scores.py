@@ -33,6 +33,8 @@ def scores(dataset, folder):
         if not r.get("success"):
             failed += 1
             continue
+        if r.get("object") is None:  # no object mask: nothing to score
+            continue
         gt = json.loads((Path(dataset) / "samples" / r["id"] / "gt.json").read_text())["object"]
         errors = part_state_errors(r["object"]["part_states"], gt["part_states"], gt["joint_types"])
         move = 100.0 * float(np.linalg.norm(np.subtract(r["object"]["translation"], gt["translation"])))

@@ -366,6 +366,25 @@ def test_an_object_off_its_mask_fails_the_fit(monkeypatch):
     assert r.success
 
 
+def test_an_object_mask_of_a_few_pixels_fails_the_fit_with_the_person_kept():
+    """A mask of a few pixels (an object nearly hidden, or far away) says
+    where the object is but not how far: the fit fails and says why, rather
+    than placing a tiny object tens of metres away; the person is fitted."""
+    s = make_scene("drawer", 2, 77, 96)
+    masks = dict(s.masks)
+    ys, xs = np.nonzero(masks["object"])
+    tiny = np.zeros_like(masks["object"])
+    tiny[ys[:2], xs[:2]] = True  # 2 pixels of the object's
+    masks["object"] = tiny
+    fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, joint_stage=False)
+    r = sqfit.fit(s.image, masks, "drawer", s.keypoints, s.camera, **fast)
+    assert not r.success and "the object mask has 2 pixels, fewer than object_min_pixels 20" in r.message
+    assert r.object is None and r.human is not None and "object" not in r.stages
+    # the floor scales with the image area: at 96 px, 20 at 256 px is 2.8 pixels, 10 is 1.4
+    r = sqfit.fit(s.image, masks, "drawer", s.keypoints, s.camera, object_min_pixels=10, **fast)
+    assert r.object is not None
+
+
 def test_the_search_without_the_persons_priors_rescues_an_object_off_its_mask(monkeypatch):
     """When the person's priors have pulled every solution off the object
     mask, the search runs again without them (their weights at 0) and its

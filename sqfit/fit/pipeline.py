@@ -34,7 +34,7 @@ def run(obs, options, category, id=None):
             ph, info, tv = fit_human(h, obs, options)
             result.stages["human"] = info
             result.terms.update({f"human/{k}": v for k, v in tv.items()})
-        if runs("object_search", ph is not None):
+        if runs("object_search", ph is not None) and not _fails_on_a_tiny_object_mask(result, obs, options):
             po, info, search = fit_object(t, obs, options, ph)
             result.stages["object"] = info
             if search.contact is not None:
@@ -52,6 +52,19 @@ def run(obs, options, category, id=None):
         if not _mask_guard(result, t, candidates, obs, options) and options.image_fallback and ph is not None:
             _image_only_search(result, t, obs, options, ph)
     return _checked(result)
+
+
+def _fails_on_a_tiny_object_mask(result, obs, options):
+    """An object mask of fewer than ``object_min_pixels`` (at 256 px) pixels
+    says where the object is but not how large or how far: the fit fails
+    with that reason (the person is still fitted).  Returns whether it did."""
+    n, least = int(obs.masks["object"].sum()), options.object_min_pixels * obs.scale ** 2
+    if n >= least:
+        return False
+    result.success = False
+    result.message = (f"the object mask has {n} pixels, fewer than object_min_pixels {options.object_min_pixels:g} "
+                      f"(at 256 px): too few to place the object")
+    return True
 
 
 def object_mask_iou(obj, obs, margin_px=0.0):
