@@ -62,8 +62,8 @@ def _fails_on_a_tiny_object_mask(result, obs, options):
     if n >= least:
         return False
     result.success = False
-    result.message = (f"the object mask has {n} pixels, fewer than object_min_pixels {options.object_min_pixels:g} "
-                      f"(at 256 px): too few to place the object")
+    result.message = (f"the object mask has {n} pixel{'' if n == 1 else 's'}, fewer than object_min_pixels "
+                      f"{options.object_min_pixels:g} (at 256 px): too few to place the object")
     return True
 
 
