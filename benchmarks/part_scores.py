@@ -49,8 +49,8 @@ def main():
     ap.add_argument("results", nargs="+")
     args = ap.parse_args()
     base = None
-    print("| results | fitted | failed | part median | rot. median | flips | root offset median / mean (cm) | part better / worse (paired) | "
-          "mean paired change |\n|---|---|---|---|---|---|---|---|---|")
+    print("| results | fitted | failed | part median | rot. median | flips | root offset median / mean (cm) | "
+          "part better / worse (paired) | mean paired change |\n|---|---|---|---|---|---|---|---|---|")
     for folder in args.results:
         s, failed = scores(args.dataset, folder)
         parts = [e for p, _, _ in s.values() for e in p]

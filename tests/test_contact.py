@@ -145,7 +145,8 @@ def test_reach_asks_for_the_nearer_hand_when_both_seem_to_touch():
     inputs = NumericInputs({"contact_p": [1.0, 1.0, 1.0]})
     out = {}
     for hands in ("each", "nearer"):
-        ctx = TermContext(FitOptions(reach_hands=hands), t, hoi_statistics()["microwave"], human, ObjectPose(t, Po.values()))
+        ctx = TermContext(FitOptions(reach_hands=hands), t, hoi_statistics()["microwave"], human,
+                          ObjectPose(t, Po.values()))
         d = np.asarray(ctx.wrist_distances, float)
         out[hands] = {k: np.asarray(TERMS[k](ctx, inputs), float) for k in ("reach", "contact")}
     assert d[0] < 0.1 and d[1] > FitOptions().reach_m + 0.2  # one wrist at the object, one well beyond reach

@@ -14,9 +14,10 @@ twice as wide, as the hand may point anywhere from the elbow.  With every
 wrist missing the keypoints say nothing of the hands, and a hand without
 wrist or elbow is undecided too: probability 0.5, its terms at half weight.
 
-The depth of the hand against the object's visible surface is not used: a person standing in front of the object, with
-a hand over its mask in the image, is taken for a person touching it, and
-a hand that touches the object behind the person's back is missed.
+The depth of the hand against the object's visible surface is not used: a
+person standing in front of the object, with a hand over its mask in the
+image, is taken for a person touching it, and a hand that touches the
+object behind the person's back is missed.
 """
 
 from __future__ import annotations
@@ -47,22 +48,29 @@ def person_height_px(obs):
     return float(1.15 * np.ptp(kp[ok, 1])) if np.count_nonzero(ok) >= 2 else float(max(obs.camera.height, 1))
 
 
-def wrist_gaps(obs, joint=_WRIST):
-    """Per hand, the wrist's (or with ``joint=_ELBOW`` the elbow's) distance
-    to the object mask over the person's height in pixels (0 on the mask),
-    or None for a keypoint not detected."""
+def wrist_gaps(obs):
+    """Per hand, the wrist's distance to the object mask over the person's
+    height in pixels (0 on the mask), or None for a wrist not detected."""
+    return _keypoint_gaps(obs, (_WRIST,))[0]
+
+
+def _keypoint_gaps(obs, joints):
+    """For each ``{side: keypoint index}`` of ``joints``, :func:`wrist_gaps`
+    of those keypoints (one distance map for all)."""
     from ..observe.maps import outside_distance
     from .dense import bilinear
 
     kp, m = obs.keypoints, obs.masks.get("object")
     if kp is None or m is None or not m.any():
-        return {side: None for side in HANDS}
+        return [{side: None for side in HANDS} for _ in joints]
     dist = outside_distance(m)
     height = max(person_height_px(obs), 1.0)
-    out = {}
-    for side in HANDS:
-        u, v, c = kp[joint[side]]
-        out[side] = None if c <= 0 else float(bilinear(dist, np.array([u]), np.array([v]))[0][0] / height)
+    out = []
+    for joint in joints:
+        out.append({})
+        for side in HANDS:
+            u, v, c = kp[joint[side]]
+            out[-1][side] = None if c <= 0 else float(bilinear(dist, np.array([u]), np.array([v]))[0][0] / height)
     return out
 
 
@@ -71,10 +79,9 @@ def hand_gaps(obs, options):
     wrist's, or for a missing wrist when the other was found, its elbow's
     less ``contact_forearm`` (not below 0); the source names which
     (``"wrist"``, ``"elbow"`` or None: undecided)."""
-    gaps = wrist_gaps(obs)
+    gaps, elbows = _keypoint_gaps(obs, (_WRIST, _ELBOW))
     sources = {side: "wrist" if gaps[side] is not None else None for side in HANDS}
     if any(g is not None for g in gaps.values()) and options.contact_forearm > 0:
-        elbows = wrist_gaps(obs, _ELBOW)
         for side in HANDS:
             if gaps[side] is None and elbows[side] is not None:
                 gaps[side], sources[side] = max(elbows[side] - options.contact_forearm, 0.0), "elbow"

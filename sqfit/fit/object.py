@@ -104,7 +104,8 @@ def hypotheses(search, options, regression=None):
     (:func:`person_elevation`) is tried too when it is far from all of
     these (a high or a low camera)."""
     sp = search.space
-    elevations = [*([regression.elevation] if regression is not None else []), *np.radians(options.elevation_hypotheses)]
+    elevations = [regression.elevation] if regression is not None else []
+    elevations += list(np.radians(options.elevation_hypotheses))
     person = person_elevation(search) if options.person_elevation else None
     if person is not None and min(abs(person - e) for e in elevations) > np.radians(options.person_elevation_gap):
         elevations.append(person)

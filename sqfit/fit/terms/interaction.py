@@ -49,10 +49,12 @@ def contact(ctx, inputs):
 
 @register("reach")
 def reach(ctx, inputs):
-    """The object within reach of each wrist, unbounded beyond, at that
-    hand's contact probability."""
+    """The object within reach of the nearer wrist, unbounded beyond, at the
+    probability that either hand touches it (``reach_hands="each"``: of each
+    wrist at that hand's probability)."""
     o = ctx.options
-    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m), o.reach_hands == "nearer")
+    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m),
+                     nearer=o.reach_hands == "nearer")
 
 
 @register("handle")
