@@ -79,7 +79,7 @@ def _sweep(search, t, z, k, leaf):
 
 def terms(dataset):
     # the edge term is switched on so that the search computes it; the sweep weighs it itself
-    opts = FitOptions().with_overrides(variant="no_iuv", search_edges=1.0)
+    opts = FitOptions().with_overrides(search_edges=1.0)
     ds = load(dataset, "test")
     rows = []
     for i in range(len(ds)):
@@ -97,7 +97,7 @@ def terms(dataset):
 
 
 def from_truth(dataset, results):
-    opts = FitOptions(variant="no_iuv")
+    opts = FitOptions()
     ds = load(dataset, "test")
     rows = []
     for i in range(len(ds)):

@@ -336,8 +336,8 @@ def test_the_search_sees_a_large_image_at_its_own_smaller_size():
     assert [view_p["gaps"][h] for h in hands] == pytest.approx([full_p["gaps"][h] for h in hands], abs=0.01)
     # this small laptop (715 px of the 1024 px image) is fitted far off and fails the mask guard,
     # which is not under test here
-    r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, yaw_hypotheses=8, search_evals=60,
-                  object_iou_min=0.0)
+    r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, variant="iuv", yaw_hypotheses=8,
+                  search_evals=60, object_iou_min=0.0)
     assert r.success and r.stages["object"]["evaluations"] > 0
     assert "joint/parts" in r.terms  # the IUV proxy's labels, made at 256 px, served the joint stage at 1024
 

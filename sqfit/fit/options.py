@@ -76,7 +76,7 @@ class FitOptions:
     >>> FitOptions(variant="best")
     Traceback (most recent call last):
     ...
-    ValueError: variant must be one of full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, regressor_only, no_regressor, got 'best'
+    ValueError: variant must be one of full, mask_only, rigid, iuv, no_hoi, obj_kp, oracle_parts, regressor_only, no_regressor, got 'best'
     """
 
     variant: str = "full"
@@ -88,11 +88,11 @@ class FitOptions:
     elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees ...
     person_elevation: bool = False  # ... and the camera's elevation over the fitted person's floor, when
     person_elevation_gap: float = 10.0  # ... it is more than this many degrees from every other one tried
-    keep_hypotheses: int = 3  # refined fully
-    coarse_hypotheses: int = 12  # the best starts, whose translation and size are fitted ...
+    keep_hypotheses: int = 4  # refined fully
+    coarse_hypotheses: int = 16  # the best starts, whose translation and size are fitted ...
     search_coarse_evals: int = 20  # ... with this many NLopt evaluations each
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
-    proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage
+    proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage (variant iuv)
     human_flip: bool = True  # try the 180-degree flipped body orientation too
     regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
     regressor_model: str = ""  # a model file of sqfit train-regressor ("" = the shipped model)

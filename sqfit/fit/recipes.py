@@ -20,9 +20,10 @@ The stages run in the order of :data:`STAGES`
 4. ``object_search``: NLopt on the fast renderer over rotation hypotheses
    (the front/back flip among them; the feature regressor,
    :mod:`sqfit.regressor`, says which yaws to try and the size and part
-   states to start from), then the best few refined; the learned-free IUV
-   proxy re-segments the mask between rounds.  Variant ``regressor_only``
-   places the regressor's estimate on the mask instead and stops there.
+   states to start from), then the best few refined; in variant ``iuv``
+   the learned-free IUV proxy re-segments the mask between rounds.
+   Variant ``regressor_only`` places the regressor's estimate on the mask
+   instead and stops there.
 5. ``joint``: the object with the person's root, kept only if it does not
    explain the image clearly worse than the search.
 """
@@ -191,13 +192,14 @@ PERSON_PRIORS = ("search_front", "search_contact", "search_handle")
 @dataclass(frozen=True)
 class Variant:
     """Switches of a variant: part evidence (given part masks), the IUV
-    proxy, the HOI family (front, contact, reach, near, hoi), rigid parts
-    held at their common state, 2D object keypoints, the regressor's
-    hypotheses, and whether the object is optimised at all (regressor_only:
-    the regressor's estimate, placed on the mask, is the answer)."""
+    proxy (only in variant ``iuv``: it did not pay, docs/results.md), the
+    HOI family (front, contact, reach, near, hoi), rigid parts held at
+    their common state, 2D object keypoints, the regressor's hypotheses,
+    and whether the object is optimised at all (regressor_only: the
+    regressor's estimate, placed on the mask, is the answer)."""
 
     parts: bool = True
-    iuv: bool = True
+    iuv: bool = False
     hoi: bool = True
     rigid: bool = False
     object_keypoints: bool = False
@@ -208,12 +210,12 @@ class Variant:
 #: The paper's table and ablations.
 VARIANTS = {
     "full": Variant(),
-    "mask_only": Variant(parts=False, iuv=False, hoi=False),
+    "mask_only": Variant(parts=False, hoi=False),
     "rigid": Variant(rigid=True),
-    "no_iuv": Variant(iuv=False),
+    "iuv": Variant(iuv=True),
     "no_hoi": Variant(hoi=False),
     "obj_kp": Variant(object_keypoints=True),
-    "oracle_parts": Variant(iuv=False),
+    "oracle_parts": Variant(),
     "regressor_only": Variant(optimise_object=False),
     "no_regressor": Variant(regressor=False),
 }
