@@ -478,3 +478,35 @@ def test_the_persons_floor_gives_the_search_a_high_or_low_cameras_elevation(cat,
         opts = FitOptions(person_elevation=on, regressor=False)
         errors[on] = min(math.degrees(rotation_angle_between(R, R_true)) for R, _ in hypotheses(search, opts))
     assert errors[True] < 10 < errors[False]
+
+
+def _human_depth_error(s, obs, **overrides):
+    from sqfit.fit.human import fit_human
+
+    P, info, tv = fit_human(scene.human_template(), obs, FitOptions().with_overrides(**overrides))
+    fitted = P.values()["tz"]
+    true = s.gt["human"]["parameters"]["tz"]
+    return abs(fitted - true), info, tv
+
+
+def test_a_human_mask_that_lost_most_of_the_person_is_not_trusted():
+    """The human mask stage runs only when the mask's area is at least
+    human_mask_min_share of the body the pose stage fitted to the keypoints:
+    a mask eroded to a sliver (a segmenter that missed a small person) would
+    pull the person away to shrink into it."""
+    s = make_scene("drawer", 1, 77, 128)
+    obs = check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    _, info, tv = _human_depth_error(s, obs)
+    assert 0.6 < info["human_mask_share"] < 1.5 and info["human_mask_stage"]
+    assert any(k.startswith("human_silhouette") for k in tv)
+    sliver = np.zeros_like(s.masks["human"])
+    ys, xs = np.nonzero(s.masks["human"])
+    keep = np.argsort(np.hypot(ys - ys.mean(), xs - xs.mean()))[: max(3, len(ys) // 10)]
+    sliver[ys[keep], xs[keep]] = True  # a tenth of the person, about the middle
+    cut = check_inputs(s.image, {**s.masks, "human": sliver}, "drawer", s.keypoints, s.camera)
+    err, info, tv = _human_depth_error(s, cut)
+    assert info["human_mask_share"] < 0.3 and not info["human_mask_stage"]
+    assert not any(k.startswith("human_silhouette") for k in tv)
+    trusted, _, tv = _human_depth_error(s, cut, human_mask_min_share=0.0)
+    assert any(k.startswith("human_silhouette") for k in tv)
+    assert err + 0.05 < trusted  # the sliver, trusted, sends the person farther off its true depth

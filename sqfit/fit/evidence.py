@@ -163,15 +163,18 @@ def maps(names, ev):
     return out
 
 
-def conditions(obs, options, template, human_fitted, part_labels=None, regression=None):
+def conditions(obs, options, template, human_fitted, part_labels=None, regression=None, human_mask_share=None):
     """``holds(name) -> bool`` for the table's conditions on this image
-    (each computed when asked)."""
+    (each computed when asked); ``human_mask_share`` is
+    :func:`sqfit.fit.human.human_mask_share` of the pose stage's fit (None:
+    not measured, the mask is trusted)."""
     stats = hoi_statistics().get(template.name) if template is not None else None
     flags = options.flags
     tests = {
         "human": lambda: human_fitted,
         "keypoints": lambda: obs.keypoints is not None,
         "human_mask": lambda: "human" in obs.masks,
+        "human_mask_agrees": lambda: human_mask_share is None or human_mask_share >= options.human_mask_min_share,
         "object_mask": lambda: "object" in obs.masks,
         "human_contour": lambda: "human" in obs.masks and len(contour(obs, options, "human")) > 0,
         "object_contour": lambda: "object" in obs.masks and len(contour(obs, options, "object")) > 0,

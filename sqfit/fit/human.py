@@ -155,6 +155,35 @@ def pose_stage(h, obs, options, stage, uses, candidates, info):
     return min(solved, key=cost)
 
 
+def human_mask_share(h, P, obs):
+    """The human mask's area over the area of the body that ``P`` renders
+    (fast renderer): near 1 for a mask that matches the keypoints' body, far
+    below for a mask that lost most of the person (or a person mostly
+    hidden).  None without a human mask, or with the body outside the
+    image."""
+    from ..render.fast import render_masks
+    from ..render.scene import INSTANCE_IDS
+
+    if "human" not in obs.masks:
+        return None
+    prims = list(h.pose_values(P.values()).primitives.values())
+    body = render_masks([(INSTANCE_IDS["human"], prims)], obs.camera).get("human")
+    n = 0 if body is None else np.count_nonzero(body)
+    return float(np.count_nonzero(obs.masks["human"]) / n) if n else None
+
+
+def _stage_conditions(h, stage, best, obs, options, info):
+    """The table's conditions for a human stage; before the mask stage, with
+    the human mask's share of the body fitted so far (recorded in ``info``
+    with whether the stage runs)."""
+    if stage.name != "human_mask" or best is None:
+        return conditions(obs, options, None, False)
+    share = info["human_mask_share"] = human_mask_share(h, best[0], obs)
+    holds = conditions(obs, options, None, False, human_mask_share=share)
+    info["human_mask_stage"] = all(holds(c) for c in stage.when)
+    return holds
+
+
 def fit_human(h, obs, options):
     """Stages human_orient, human_pose and human_mask; returns
     ``(params, info, term values)``; ``info["posture"]`` names the pose
@@ -170,10 +199,10 @@ def fit_human(h, obs, options):
         return P, info, {}
     starts = orientation_starts(h, P, obs, options, info)
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)}
-    holds = conditions(obs, options, None, False)
     best = None
     for name in ("human_pose", "human_mask"):
         stage = recipes.stage(name)
+        holds = _stage_conditions(h, stage, best, obs, options, info)
         if not all(holds(c) for c in stage.when):
             continue
         uses = recipes.active_terms(stage, holds, options.weights)

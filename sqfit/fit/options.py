@@ -115,6 +115,7 @@ class FitOptions:
     joint_root_rad: float = 0.35  # ... and within this of its rotation vector
     joint_accept_ratio: float = 1.1  # the joint stage is kept if its image loss is at most ratio * before + slack
     joint_accept_slack: float = 0.02
+    human_mask_min_share: float = 0.3  # the human mask stage runs when the mask has this share of the body's area
     object_min_pixels: int = 20  # an object mask smaller than this (at 256 px) fails the fit: too few to place it
     object_iou_min: float = 0.5  # an accepted object covers its mask with at least this IoU ...
     object_iou_min_pixels: int = 200  # ... when the mask has at least this many pixels (else the fit fails)

@@ -102,6 +102,8 @@ CONDITIONS = {
     "human": "the person was fitted",
     "keypoints": "keypoints were given",
     "human_mask": "a human mask was given",
+    "human_mask_agrees": "the human mask's area is at least human_mask_min_share of the area of the body that "
+                         "the pose stage fitted to the keypoints",
     "human_contour": "the human mask has contour points away from the object",
     "object_contour": "the object mask has contour points away from the person",
     "part_labels": "part labels exist (given part masks, or the IUV proxy) and the variant uses parts",
@@ -145,7 +147,7 @@ STAGES = (
         Use("pose_prior", "human_pose_prior"),
         Use("human_silhouette", "human_silhouette"),
         Use("human_coverage", "human_coverage", when=("human_contour",)),
-    ), when=("keypoints", "human_mask")),
+    ), when=("keypoints", "human_mask", "human_mask_agrees")),
     Stage("object_search", "object", ("object.root", "object.scale", "object.parts"), (
         Use("search_silhouette", "search_silhouette"),
         Use("search_coverage", "search_coverage"),
