@@ -1,7 +1,9 @@
 import numpy as np
+import pytest
 
 from sqfit.geometry.rotations import (
     axis_angle_from_matrix,
+    log_haar_density,
     matrix_from_axis_angle,
     matrix_from_euler_xyz,
     matrix_from_quaternion,
@@ -31,3 +33,19 @@ def test_composition_and_angles(rng):
     assert np.allclose(matrix_from_euler_xyz([a, b, c]),
                        matrix_from_axis_angle([a, 0, 0]) @ matrix_from_axis_angle([0, b, 0])
                        @ matrix_from_axis_angle([0, 0, c]))
+
+
+def test_haar_density_makes_rotation_vectors_uniform_over_rotations(rng):
+    """Rotation vectors uniform in the ball of radius 2 pi, weighted by the
+    Haar density, are uniform rotations: their angle has the Haar density
+    (1 - cos t) / pi on [0, pi], so E[cos t] = -1/2 and E[t] = pi/2 + 2/pi.
+    Unweighted they are not."""
+    n = 400_000
+    v = rng.normal(size=(n, 3))
+    v *= (2 * np.pi * rng.random(n) ** (1 / 3) / np.linalg.norm(v, axis=1))[:, None]
+    w = np.exp(log_haar_density(v))
+    angle = rotation_angle_between(np.eye(3), matrix_from_axis_angle(v))
+    assert np.average(np.cos(angle), weights=w) == pytest.approx(-0.5, abs=0.01)
+    assert np.average(angle, weights=w) == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.01)
+    assert abs(np.mean(np.cos(angle)) + 0.5) > 0.1  # the flat density over vectors is not uniform
+    assert np.isneginf(log_haar_density([2 * np.pi, 0.0, 0.0])) and log_haar_density(np.zeros(3)) == 0.0

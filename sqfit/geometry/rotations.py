@@ -158,6 +158,26 @@ def rotation_angle_between(R1, R2):
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
+def log_haar_density(v):
+    """Log density of the uniform (Haar) measure on rotations in rotation-
+    vector coordinates ``v`` (..., 3): ``log(2 (1 - cos t) / t**2)`` with
+    ``t = |v|``, 0 at ``t = 0`` and ``-inf`` from ``t = 2 pi`` on.
+
+    A flat density over rotation vectors is not flat over rotations; with
+    this factor it is, and inside the ball ``t < 2 pi`` every rotation but
+    the identity has exactly two rotation vectors (``v`` and ``v - 2 pi
+    v / t``), so each is counted equally.
+
+    >>> round(float(log_haar_density(np.zeros(3))), 6), bool(np.isneginf(log_haar_density([0.0, 0.0, 7.0])))
+    (0.0, True)
+    """
+    t = np.linalg.norm(np.asarray(v, float), axis=-1)
+    with np.errstate(divide="ignore"):
+        # 2 (1 - cos t) / t^2 = (sin(t/2) / (t/2))^2, numpy's sinc(t / 2 pi) squared
+        out = 2.0 * np.log(np.abs(np.sinc(t / (2.0 * np.pi))))
+    return np.where(t < 2.0 * np.pi, out, -np.inf)
+
+
 def random_rotation(rng):
     """A rotation matrix drawn uniformly (Haar measure) with generator ``rng``."""
     q = rng.normal(size=4)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry.rotations import axis_angle_from_matrix
+from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..geometry.view import view_rotation
 from .modes import find_modes
 from .posterior import ModeChain, Posterior
@@ -238,12 +238,24 @@ def _modes(target, z_fit, settings, backend, extra=()):
     return modes
 
 
+def principal_rotation(x, groups):
+    """The sampled vector ``x`` with the entries of group ``"rotation"`` (a
+    rotation vector, when there are three) at an angle of at most pi: the
+    same rotation, where :class:`~sqfit.posterior.target.Target`'s Haar
+    density is largest."""
+    x = np.array(x, float)
+    k = [i for i, g in enumerate(groups) if g == "rotation"]
+    if len(k) == 3:
+        x[k] = axis_angle_from_matrix(matrix_from_axis_angle(x[k]))
+    return x
+
+
 def _start(target, z, nwalkers, rng, settings):
     """Walkers in a small ball about the mode ``z``, each inside the bounds
     with a finite log probability."""
     spread = dict(settings.start_spread)
     sd = np.array([spread[g] for g in target.groups])
-    x0 = target.join(z)
+    x0 = principal_rotation(target.join(z), target.groups)
     lo, hi = target.lo + 1e-9, target.hi - 1e-9
     walkers = []
     for _ in range(50 * nwalkers):

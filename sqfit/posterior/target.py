@@ -3,8 +3,10 @@
 Its log-likelihood is the object search's own loss (the terms and weights
 of stage ``object_search`` in :data:`sqfit.fit.recipes.STAGES`), each term
 over its temperature (:class:`~sqfit.posterior.settings.SamplerSettings`); its
-log-prior is flat inside the search's bounds and the template's joint
-limits and ``-inf`` outside, returned before anything is posed.  With the
+log-prior is uniform over the object's rotations (the Haar measure, not a
+flat density over rotation vectors) and flat over the other parameters
+inside the search's bounds and the template's joint limits, ``-inf``
+outside, returned before anything is posed.  With the
 human's root sampled as well, the person's keypoints join the likelihood and
 the interaction priors see the moved person.
 """
@@ -18,6 +20,7 @@ import numpy as np
 from ..fit.context import HumanPose, TermContext, root_matrix
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
+from ..geometry.rotations import log_haar_density
 from ..fit.terms import TERMS, sum_of_squares
 
 #: The sampled human root parameters (``human=True``), each with its group.
@@ -47,6 +50,7 @@ class Target:
         self.index = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
         self.names = [sp.names[k] for k in self.index]
         self.groups = [sp.group_of[k] for k in self.index]
+        self._rotation = [k for k, g in enumerate(self.groups) if g == "rotation"]
         lo, hi = list(sp.lo[self.index]), list(sp.hi[self.index])
         self._human = None
         if human is not None and obs is not None and obs.keypoints is not None:
@@ -142,13 +146,17 @@ class Target:
 
     def __call__(self, x) -> float:
         """``log p(x)``: ``-inf`` outside the bounds (before posing), else
-        ``-energy``.  ``x`` is a vector or emcee's dict of named values."""
+        ``-energy`` plus the log Haar density of the object's rotation
+        vector (:func:`~sqfit.geometry.rotations.log_haar_density`), so that
+        the prior over rotations is uniform, not over rotation vectors.
+        ``x`` is a vector or emcee's dict of named values."""
         if isinstance(x, dict):
             x = np.array([x[n] for n in self.names], float)
         x = np.asarray(x, float)
         if not self.inside(x):
             return -np.inf
-        return -self.energy(x)
+        haar = float(log_haar_density(x[self._rotation])) if len(self._rotation) == 3 else 0.0
+        return -np.inf if np.isneginf(haar) else haar - self.energy(x)
 
 
 class _HumanRoot:
