@@ -25,15 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from sqfit.evaluation.metrics import chamfer_cm, height_scale
+from sqfit.evaluation.report import read_results
 from sqfit.templates.template import load_template
 
 POINTS, DENSE = 5000, 20000
 
 
-def posed(category, parameters, states):
-    """Primitive records of ``category``'s template at ``parameters`` with its
-    leaves at ``states`` (both clipped into the template's limits)."""
-    template = load_template(category)
+def posed(template, parameters, states):
+    """Primitive records of ``template`` at ``parameters`` with its leaves at
+    ``states`` (both clipped into the template's limits)."""
     params = template.parameters()
     for name, value in parameters.items():
         params.set(name, value, clip=True)
@@ -46,18 +46,16 @@ def chamfers(dataset, folder):
     """``(as fitted, fitted root with true states, true root with fitted
     states)`` object Chamfer (cm) per fitted scene."""
     out = []
-    for f in sorted(Path(folder).glob("*.json")):
-        if f.name == "batch.json" or f.name.endswith(".error.json"):
+    for rec in read_results(folder):
+        r = rec["data"]
+        if not rec["ok"] or not r.get("success") or r.get("object") is None:
             continue
-        r = json.loads(f.read_text())
-        if not r.get("success") or r.get("object") is None:
-            continue
-        gt = json.loads((Path(dataset) / "samples" / r["id"] / "gt.json").read_text())
-        fit, true = r["object"], gt["object"]
+        gt = json.loads((Path(dataset) / "samples" / rec["id"] / "gt.json").read_text())
+        fit, true, template = r["object"], gt["object"], load_template(r["category"])
         scale = height_scale(gt)
         out.append([chamfer_cm(m, true["primitives"], scale, POINTS, dense=DENSE) for m in (
-            fit["primitives"], posed(r["category"], fit["parameters"], true["part_states"]),
-            posed(r["category"], true["parameters"], fit["part_states"]))])
+            fit["primitives"], posed(template, fit["parameters"], true["part_states"]),
+            posed(template, true["parameters"], fit["part_states"]))])
     return np.array(out)
 
 

@@ -20,8 +20,8 @@ import numpy as np
 from ..fit.context import HumanPose, TermContext, root_matrix
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
-from ..geometry.rotations import log_haar_density
 from ..fit.terms import TERMS, sum_of_squares
+from ..geometry.rotations import log_haar_density
 
 #: The sampled human root parameters (``human=True``), each with its group.
 HUMAN_ROOT = (("human.rot_x", "human_rotation"), ("human.rot_y", "human_rotation"),
