@@ -17,7 +17,9 @@ wrist or elbow is undecided too: probability 0.5, its terms at half weight.
 The depth of the hand against the object's visible surface is not used: a
 person standing in front of the object, with a hand over its mask in the
 image, is taken for a person touching it, and a hand that touches the
-object behind the person's back is missed.
+object behind the person's back is missed.  The fit's own depths were
+measured as that evidence (``benchmarks/contact_depth.py``) and told the
+two apart worse than the 2D gaps alone.
 """
 
 from __future__ import annotations
