@@ -1,0 +1,81 @@
+"""Do the seams inside the object mask tell an object from its twin turned
+half about its up axis?  For each scene, the object's true pose and its
+turned twin (about the centre of its parts, then refined over every
+parameter on the search's image loss) are scored by the search's image
+loss and by the edge term (``search_edges``: rendered part seams against
+the image's edges inside the mask).  One JSON line per scene; ``--summary``
+gives how often each prefers the truth.
+
+    python benchmarks/turn_edges.py DATASET OUT.jsonl ID [ID ...]
+    python benchmarks/turn_edges.py --summary OUT.jsonl
+"""
+
+import json
+import sys
+
+import numpy as np
+
+from sqfit.datasets.format import read_sample
+from sqfit.fit import FitOptions
+from sqfit.fit.api import check_inputs
+from sqfit.fit.context import TermContext
+from sqfit.fit.object import edge_inputs, make_search, search_view
+from sqfit.fit.terms import TERMS, sum_of_squares
+from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+from sqfit.templates.template import load_template
+
+
+def turned(search, z):
+    """``z`` turned half about the template's up axis through its parts' centre."""
+    R = matrix_from_axis_angle(z[:3])
+    centre = np.mean([np.asarray(p[2], float) for p in search.pose(z).raw.values()], axis=0)
+    up = np.asarray(search.t.up, float)
+    Rt = R @ matrix_from_axis_angle(np.pi * up / np.linalg.norm(up))
+    out = np.array(z, float)
+    out[:3], out[3:6] = axis_angle_from_matrix(Rt), centre + Rt @ (R.T @ (out[3:6] - centre))
+    return out
+
+
+def scores(search, z, options):
+    ctx = TermContext(options, search.t, None, None, search.pose(z))
+    return sum_of_squares(TERMS["search_edges"](ctx, search.inputs)), search.image_loss(z)
+
+
+def measure(dataset, out, ids):
+    options = FitOptions()
+    with open(out, "a") as f:
+        for sid in ids:
+            s = read_sample(f"{dataset}/samples/{sid}", sid)
+            masks = {k: m for k, m in s.masks.items() if m.any()}
+            if "object" not in masks:
+                continue
+            t = load_template(s.category)
+            obs = search_view(check_inputs(s.image, masks, s.category, s.keypoints, s.camera), options.search_max_px)
+            search = make_search(t, obs, options, None)
+            search.inputs.values.update(edge_inputs(obs, options))
+            P = t.parameters()
+            for k, v in s.gt["object"]["parameters"].items():
+                P.set(k, v, clip=True)
+            sp = search.space
+            z = sp.from_params(P)
+            free = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
+            twin, _ = search.optimise(turned(search, z), free, options.search_evals, sp.steps(options.search_steps))
+            (e, sil), (et, silt) = scores(search, z, options), scores(search, twin, options)
+            print(json.dumps({"id": sid, "apart": s.gt["scene"].get("apart"), "edges": [e, et],
+                              "image_loss": [sil, silt]}), file=f, flush=True)
+
+
+def summary(path):
+    rows = [json.loads(line) for line in open(path)]
+    e, s = np.array([r["edges"] for r in rows]), np.array([r["image_loss"] for r in rows])
+    tie = np.abs(s[:, 0] - s[:, 1]) < 0.05
+    print(f"{len(rows)} scenes: the edges prefer the truth in {np.mean(e[:, 0] < e[:, 1]):.2f}, the image loss in "
+          f"{np.mean(s[:, 0] < s[:, 1]):.2f}; where the image loss is within 0.05 ({tie.sum()} scenes), the edges "
+          f"in {np.mean(e[tie, 0] < e[tie, 1]):.2f}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--summary":
+        summary(sys.argv[2])
+    else:
+        measure(sys.argv[1], sys.argv[2], sys.argv[3:])
