@@ -20,8 +20,11 @@ class Weights:
 
     # the human's stages (and the joint stage's keypoints)
     keypoints: float = 1.0  # 2D keypoints, Geman-McClure, per pixel at 256 px
-    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
-    keypoint_sigma_wide_px: float = 32.0  # the same in the orientation and pose stages (wide basin)
+    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px for a person of keypoint_spread_px ...
+    keypoint_sigma_wide_px: float = 32.0  # ... the same in the orientation and pose stages (wide basin) ...
+    keypoint_spread_px: float = 32.0  # ... (at 256 px; a person 115 px tall), in proportion for one smaller ...
+    keypoint_sigma_min_px: float = 2.0  # ... down to this floor at 256 px (a detector's pixel error)
+    object_keypoint_sigma_px: float = 8.0  # Geman-McClure scale of object keypoints at 256 px (variant obj_kp)
     human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the posture's, per radian
     human_pose_prior: float = 2.0  # mask stage: the same, weaker
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
@@ -133,6 +136,7 @@ class FitOptions:
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_forearm: float = 0.146  # a missing wrist's elbow gap less this (of the height; 0: no elbows)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
+    contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: the contact scale and the reach widen by it
     handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
     coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances

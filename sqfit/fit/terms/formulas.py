@@ -281,6 +281,13 @@ def contact_distance(points, raw, tau):
     return -tau * ops_for(total).log(total + 1e-200)
 
 
+def quadrature(a, b):
+    """``sqrt(a^2 + b^2)`` (numbers or CasADi): two independent
+    uncertainties together."""
+    ops = ops_for(a, b)
+    return ops.sqrt(a**2 + b**2)
+
+
 def contact_residuals(d, sigma):
     """Contact: the :func:`contact_distance` ``d`` (metres) of the wrists to
     the object as one normalised Geman-McClure residual ``d / sqrt(sigma^2 +

@@ -16,17 +16,27 @@ def contact_gates(inputs):
     return inputs.array("contact_p", (3,))
 
 
+def depth_slack(ctx, k=None):
+    """How far (metres) the fitted wrist ``k`` (None: the mean of the two)
+    may be off along the line of sight: ``contact_depth_share`` of its
+    depth.  A person's depth comes from a body of assumed height, so a hand
+    8 m away is known to within tens of centimetres, one 2 m away to a few."""
+    w = ctx.human.wrists
+    z = w[k][2] if k is not None else 0.5 * (w[0][2] + w[1][2])
+    return ctx.options.contact_depth_share * z
+
+
 def _per_hand(ctx, inputs, formula, nearer=False):
-    """``formula(d)`` of each wrist's distance at that hand's contact
-    probability; with ``nearer``, of the nearer wrist's at the probability
-    that either hand touches; without ``contact_gating``, of the nearer
-    wrist's alone."""
+    """``formula(d, slack)`` of each wrist's distance and
+    :func:`depth_slack` at that hand's contact probability; with
+    ``nearer``, of the nearer wrist's at the probability that either hand
+    touches; without ``contact_gating``, of the nearer wrist's alone."""
     if not ctx.options.contact_gating:
-        return formula(ctx.wrist_distance)
+        return formula(ctx.wrist_distance, depth_slack(ctx))
     p = contact_gates(inputs)
     if nearer:
-        return f.gated_residuals(formula(ctx.wrist_distance), p[2])
-    return [r for k, d in enumerate(ctx.wrist_distances) for r in f.gated_residuals(formula(d), p[k])]
+        return f.gated_residuals(formula(ctx.wrist_distance, depth_slack(ctx)), p[2])
+    return [r for k, d in enumerate(ctx.wrist_distances) for r in f.gated_residuals(formula(d, depth_slack(ctx, k)), p[k])]
 
 
 @register("hoi")
@@ -43,17 +53,20 @@ def hoi(ctx, inputs):
 @register("contact")
 def contact(ctx, inputs):
     """Each wrist on the object's surface (normalised Geman-McClure, in
-    [0, 1)), at that hand's contact probability."""
-    return _per_hand(ctx, inputs, lambda d: f.contact_residuals(d, ctx.options.contact_sigma_m))
+    [0, 1), its scale ``contact_sigma_m`` and the wrist's
+    :func:`depth_slack` in quadrature), at that hand's contact probability."""
+    sigma = ctx.options.contact_sigma_m
+    return _per_hand(ctx, inputs, lambda d, slack: f.contact_residuals(d, f.quadrature(sigma, slack)))
 
 
 @register("reach")
 def reach(ctx, inputs):
-    """The object within reach of the nearer wrist, unbounded beyond, at the
+    """The object within reach (``reach_m`` plus the wrist's
+    :func:`depth_slack`) of the nearer wrist, unbounded beyond, at the
     probability that either hand touches it (``reach_hands="each"``: of each
     wrist at that hand's probability)."""
     o = ctx.options
-    return _per_hand(ctx, inputs, lambda d: f.reach_residuals(d, o.reach_m, o.reach_scale_m),
+    return _per_hand(ctx, inputs, lambda d, slack: f.reach_residuals(d, o.reach_m + slack, o.reach_scale_m),
                      nearer=o.reach_hands == "nearer")
 
 
