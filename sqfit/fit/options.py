@@ -136,7 +136,7 @@ class FitOptions:
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_forearm: float = 0.146  # a missing wrist's elbow gap less this (of the height; 0: no elbows)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
-    contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: the contact scale and the reach widen by it
+    contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: contact's scale and reach widen by it
     handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)
     coverage_tau_px: float = 1.0  # soft-minimum scale of the coverage terms' distances

@@ -36,7 +36,8 @@ def _per_hand(ctx, inputs, formula, nearer=False):
     p = contact_gates(inputs)
     if nearer:
         return f.gated_residuals(formula(ctx.wrist_distance, depth_slack(ctx)), p[2])
-    return [r for k, d in enumerate(ctx.wrist_distances) for r in f.gated_residuals(formula(d, depth_slack(ctx, k)), p[k])]
+    return [r for k, d in enumerate(ctx.wrist_distances)
+            for r in f.gated_residuals(formula(d, depth_slack(ctx, k)), p[k])]
 
 
 @register("hoi")
