@@ -599,43 +599,6 @@ def test_handle_term_leaves_out_a_part_without_a_handle(caplog):
     assert len(TERMS["handle"](TermContext(_O, t, object=ObjectPose(t, P.values())), inputs)) == 2
 
 
-def test_the_keypoint_scale_follows_a_small_person_and_ignores_one_gross_error():
-    """The keypoints' Geman-McClure scale is keypoint_sigma_px for a person
-    of keypoint_spread_px or more and shrinks in proportion for a smaller
-    one: half the person, half the scale; one wrist thrown across the image
-    leaves it as it was; a tiny person gets the pixel floor."""
-    from types import SimpleNamespace
-
-    from sqfit.fit.evidence import keypoint_sigma, keypoint_spread_px
-    from sqfit.fit.options import Weights
-    from sqfit.templates.human import COCO17
-
-    h, cam = sqfit.load_template("human"), sqfit.Camera.default(256, 256)
-    P = h.parameters()
-    P.set("tz", 3.0)
-    kp3 = np.asarray(terms.human_keypoints_3d(h, P.values()), float).reshape(17, 3)
-    near = np.c_[cam.project(kp3), np.ones(17)]
-    w = Weights()
-
-    def sigma(points):  # the observations of a 256 px image
-        return keypoint_sigma(SimpleNamespace(keypoints=points, scale=1.0), w)
-
-    def scaled(points, k):
-        out, centre = points.copy(), np.median(points[:, :2], axis=0)
-        out[:, :2] = centre + k * (points[:, :2] - centre)
-        return out
-
-    assert keypoint_spread_px(near) > w.keypoint_spread_px
-    assert sigma(near) == w.keypoint_sigma_px
-    far = scaled(near, 0.5 * w.keypoint_spread_px / keypoint_spread_px(near))
-    assert sigma(far) == pytest.approx(0.5 * w.keypoint_sigma_px)
-    assert sigma(scaled(far, 0.5)) == pytest.approx(0.25 * w.keypoint_sigma_px)
-    thrown = far.copy()
-    thrown[COCO17.index("left_wrist"), :2] += (90.0, 60.0)
-    assert sigma(thrown) == pytest.approx(sigma(far), rel=0.1)
-    assert sigma(scaled(far, 0.02)) == w.keypoint_sigma_min_px
-
-
 def test_contact_and_reach_allow_for_the_persons_depth_error():
     """A wrist 0.5 m from the object along the line of sight costs less when
     the person is 8 m away than 2 m away (the person's depth is known only

@@ -64,33 +64,8 @@ def _keypoints(ev):
     kp = ev.obs.keypoints
     if ev.stage.keypoints[0] == "rigid":
         kp = np.where(np.isin(np.arange(17), RIGID_KEYPOINTS)[:, None], kp, 0.0)
-    return {"keypoints": kp, "keypoints_sigma": [keypoint_sigma(ev.obs, ev.options.weights, ev.stage.keypoints[1])]}
-
-
-def keypoint_spread_px(keypoints):
-    """The person's size in the image as the keypoints give it: the median
-    distance (pixels) of the confident keypoints from their coordinate-wise
-    median (a quarter to a third of a standing person's height; one gross
-    error does not move it); 0 with fewer than two."""
-    ok = keypoints[:, 2] > 0
-    if np.count_nonzero(ok) < 2:
-        return 0.0
-    p = keypoints[ok, :2]
-    return float(np.median(np.linalg.norm(p - np.median(p, axis=0), axis=1)))
-
-
-def keypoint_sigma(obs, weights, name="keypoint_sigma_px"):
-    """The Geman-McClure scale (pixels) of the keypoints' pixel errors: the
-    weight ``name`` (``keypoint_sigma_px`` or ``keypoint_sigma_wide_px``, at
-    256 px) for a person whose :func:`keypoint_spread_px` is at least the
-    weight ``keypoint_spread_px``, and in proportion to the spread for a
-    smaller one (a detector's error shrinks with the person: COCO's keypoint
-    similarity is normalised by the person's size), not below
-    ``keypoint_sigma_min_px``.  A far person's one misplaced wrist then
-    cannot pull the body nearer."""
-    spread = keypoint_spread_px(obs.keypoints) if obs.keypoints is not None else 0.0
-    share = min(1.0, spread / (weights.keypoint_spread_px * obs.scale))
-    return obs.scale * max(getattr(weights, name) * share, weights.keypoint_sigma_min_px)
+    return {"keypoints": kp,
+            "keypoints_sigma": [getattr(ev.options.weights, ev.stage.keypoints[1]) * ev.obs.scale]}
 
 
 def _floor_local(ev):
@@ -135,7 +110,7 @@ def _contact_gates(ev):
 
 def _object_keypoints(ev):
     return {"object_keypoints": ev.obs.object_keypoints,
-            "object_keypoints_sigma": [ev.options.weights.object_keypoint_sigma_px * ev.obs.scale]}
+            "object_keypoints_sigma": [ev.options.weights.keypoint_sigma_px * ev.obs.scale]}
 
 
 _PROVIDERS = {

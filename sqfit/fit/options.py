@@ -20,11 +20,8 @@ class Weights:
 
     # the human's stages (and the joint stage's keypoints)
     keypoints: float = 1.0  # 2D keypoints, Geman-McClure, per pixel at 256 px
-    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px for a person of keypoint_spread_px ...
-    keypoint_sigma_wide_px: float = 32.0  # ... the same in the orientation and pose stages (wide basin) ...
-    keypoint_spread_px: float = 32.0  # ... (at 256 px; a person 115 px tall), in proportion for one smaller ...
-    keypoint_sigma_min_px: float = 2.0  # ... down to this floor at 256 px (a detector's pixel error)
-    object_keypoint_sigma_px: float = 8.0  # Geman-McClure scale of object keypoints at 256 px (variant obj_kp)
+    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
+    keypoint_sigma_wide_px: float = 32.0  # the same in the orientation and pose stages (wide basin)
     human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the posture's, per radian
     human_pose_prior: float = 2.0  # mask stage: the same, weaker
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px

@@ -18,7 +18,6 @@ import math
 import numpy as np
 
 from ..fit.context import HumanPose, TermContext, root_matrix
-from ..fit.evidence import keypoint_sigma
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
 from ..fit.terms import TERMS, sum_of_squares
@@ -171,7 +170,7 @@ class _HumanRoot:
         p0, _ = floor_from_human(human)
         R0 = root_matrix(self.values)
         self.floor_local = R0.T @ (p0 - self.x0[3:])
-        sigma = keypoint_sigma(obs, options.weights)
+        sigma = options.weights.keypoint_sigma_px * obs.scale
         self.inputs = NumericInputs({"K": obs.camera.K, "px": [1.0 / obs.scale], "keypoints": obs.keypoints,
                                      "keypoints_sigma": [sigma]})
         self.noise = settings.keypoint_noise_px
