@@ -19,6 +19,7 @@ import sys
 
 import numpy as np
 
+from sqfit.cli.batch import sample_inputs
 from sqfit.datasets.format import read_sample
 from sqfit.fit import FitOptions, recipes
 from sqfit.fit.api import check_inputs
@@ -44,10 +45,10 @@ def measure(dataset, out, ids):
     with open(out, "a") as f:
         for sid in ids:
             s = read_sample(f"{dataset}/samples/{sid}", sid)
-            masks = {k: m for k, m in s.masks.items() if m.any()}
+            masks, keypoints, _ = sample_inputs(s, "full")  # as sqfit batch gives them to the fit
             if "object" not in masks or "human" not in masks:
                 continue
-            obs = check_inputs(s.image, masks, s.category, s.keypoints, s.camera)
+            obs = check_inputs(s.image, masks, s.category, keypoints, s.camera)
             ph, _, _ = fit_human(h, obs, options)
             human = HumanPose(h, ph.values())
             t = load_template(s.category)

@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 
+from sqfit.cli.batch import sample_inputs
 from sqfit.datasets.format import read_sample
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
@@ -46,11 +47,11 @@ def measure(dataset, out, ids):
     with open(out, "a") as f:
         for sid in ids:
             s = read_sample(f"{dataset}/samples/{sid}", sid)
-            masks = {k: m for k, m in s.masks.items() if m.any()}
+            masks, keypoints, _ = sample_inputs(s, "full")  # as sqfit batch gives them to the fit
             if "object" not in masks:
                 continue
             t = load_template(s.category)
-            obs = search_view(check_inputs(s.image, masks, s.category, s.keypoints, s.camera), options.search_max_px)
+            obs = search_view(check_inputs(s.image, masks, s.category, keypoints, s.camera), options.search_max_px)
             search = make_search(t, obs, options, None)
             search.inputs.values.update(edge_inputs(obs, options))
             P = t.parameters()
