@@ -366,6 +366,41 @@ def test_an_object_off_its_mask_fails_the_fit(monkeypatch):
     assert r.success
 
 
+class _Truth:
+    """The ground-truth object as the mask guard renders it."""
+
+    def __init__(self, records):
+        self._records = records
+
+    def records(self):
+        return self._records
+
+
+def test_the_mask_guard_forgives_a_boundary_a_pixel_off_but_not_an_object_off_its_mask():
+    """Scissors a few pixels wide: a mask one pixel too thin or too wide
+    (two pixels too wide) halves the plain IoU of the true pose, and the
+    guard would fail it; with the guard's tolerance the truth passes, and the truth moved 0.3 m
+    sideways still scores near 0."""
+    import cv2
+
+    s = make_scene("big_scissors", 1, 77, size=256)
+    opts = FitOptions()
+    truth = _Truth(s.gt["object"]["primitives"])
+    moved = _Truth([dict(p, translation=list(np.add(p["translation"], [0.3, 0.0, 0.0])))
+                    for p in s.gt["object"]["primitives"]])
+    clean = s.gt_masks["object"].astype(np.uint8)
+    for warp, k in ((cv2.erode, 3), (cv2.dilate, 5)):
+        mask = warp(clean, np.ones((k, k), np.uint8)) > 0
+        assert mask.sum() >= opts.object_iou_min_pixels
+        obs = check_inputs(s.image, {"human": s.gt_masks["human"], "object": mask}, s.category, s.keypoints, s.camera)
+        plain = pipeline.object_mask_iou(truth, obs, opts.object_iou_margin_px)
+        assert plain < opts.object_iou_min
+        assert pipeline._guard_iou(truth, obs, opts) > 0.9
+        assert pipeline._guard_iou(moved, obs, opts) < 0.1
+    # with no tolerance the guard's IoU is the plain one
+    assert pipeline._guard_iou(truth, obs, opts.with_overrides(object_iou_tolerance_px=0.0)) == pytest.approx(plain)
+
+
 def test_an_object_mask_of_a_few_pixels_fails_the_fit_with_the_person_kept():
     """A mask of a few pixels (an object nearly hidden, or far away) says
     where the object is but not how far: the fit fails and says why, rather

@@ -121,6 +121,7 @@ class FitOptions:
     object_iou_min_pixels: int = 200  # ... when the mask has at least this many pixels (else the fit fails)
     image_fallback: bool = True  # ... after the search once more without the person's priors (recipes.PERSON_PRIORS)
     object_iou_margin_px: float = 3.0  # the human mask, grown by this at 256 px, may hide the object's silhouette
+    object_iou_tolerance_px: float = 2.0  # the guard's IoU forgives boundaries off by this (px at 256 px)
     # the terms' scales
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     postures: tuple = ("standing", "sitting_chair", "sitting_floor", "kneeling", "squatting", "bending",

@@ -67,23 +67,31 @@ def _fails_on_a_tiny_object_mask(result, obs, options):
     return True
 
 
-def object_mask_iou(obj, obs, margin_px=0.0):
+def object_mask_iou(obj, obs, margin_px=0.0, tolerance_px=0.0):
     """How much of the object mask the fitted object explains: the IoU of
     its silhouette (fast renderer) with the mask, where silhouette pixels on
     the observed human mask, grown by ``margin_px``, do not count against it
     (the person may hide them).  Unlike ``sqfit eval``'s object_mask_iou,
     the fitted person is not drawn: an error of the person's fit does not
-    fail the object's."""
+    fail the object's.
+
+    With ``tolerance_px`` > 0 the boundary may be off by that many pixels: a
+    mask pixel that near the silhouette counts as covered, and a silhouette
+    pixel that near the mask does not spill.  This is the IoU of ``|covered|
+    / (|mask| + |spill|)``, the plain IoU at 0; a thin object a few pixels
+    wide, whose mask a detector grows or shrinks by a pixel, keeps its
+    score, while an object off its mask still scores near 0."""
     from ..render.fast import render_masks
     from ..render.scene import INSTANCE_IDS
     from ..evaluation.metrics import primitives
 
     seen = render_masks([(INSTANCE_IDS["object"], primitives(obj.records()))], obs.camera)["object"]
     mask = obs.masks["object"]
-    spill = seen & ~mask
+    spill = seen & ~grown(mask, tolerance_px)
     if "human" in obs.masks:
         spill &= ~grown(obs.masks["human"], margin_px)
-    return float(np.count_nonzero(seen & mask) / max(np.count_nonzero(mask | spill), 1))
+    covered = mask & grown(seen, tolerance_px)
+    return float(np.count_nonzero(covered) / max(np.count_nonzero(mask) + np.count_nonzero(spill), 1))
 
 
 def grown(mask, px):
@@ -124,8 +132,10 @@ def _mask_guard(result, template, candidates, obs, options):
 
 def _guard_iou(model, obs, options):
     """The mask guard's IoU of a posed object (the human mask grown by
-    ``object_iou_margin_px`` may hide it)."""
-    return object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale)
+    ``object_iou_margin_px`` may hide it; the boundary may be off by
+    ``object_iou_tolerance_px``)."""
+    return object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale,
+                           options.object_iou_tolerance_px * obs.scale)
 
 
 def _image_only_search(result, template, obs, options, ph):
