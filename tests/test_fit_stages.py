@@ -377,10 +377,10 @@ class _Truth:
 
 
 def test_the_mask_guard_forgives_a_boundary_a_pixel_off_but_not_an_object_off_its_mask():
-    """Scissors a few pixels wide: a mask one pixel too thin or too wide
-    (two pixels too wide) halves the plain IoU of the true pose, and the
-    guard would fail it; with the guard's tolerance the truth passes, and the truth moved 0.3 m
-    sideways still scores near 0."""
+    """Scissors a few pixels wide: a mask one pixel too thin or two pixels
+    too wide halves the plain IoU of the true pose, and the guard would fail
+    it; with the guard's tolerance the truth passes, and the truth moved
+    0.3 m sideways still scores near 0."""
     import cv2
 
     s = make_scene("big_scissors", 1, 77, size=256)
