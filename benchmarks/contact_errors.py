@@ -1,0 +1,62 @@
+"""The fit's contact decisions against the ground truth, hand by hand.
+
+    python benchmarks/contact_errors.py DATASET RESULTS
+
+For each fitted scene of a ``sqfit batch`` folder on a ``sqfit synth``
+dataset, each hand's contact probability (``stages["object"]["contact"]``,
+above 0.5 is contact) against ``gt["contact"]``: the counts of hands rightly
+and wrongly judged, per category, and for the hands judged to touch that do
+not, the scene's interaction and the true distance of the hand from the
+object (metres).
+"""
+
+import argparse
+import json
+from collections import Counter, defaultdict
+from pathlib import Path
+
+HANDS = ("left", "right")
+
+
+def decisions(fit, gt):
+    """``[(hand, kind, true distance m)]`` of one scene, ``kind`` one of TP,
+    TN, FP (judged to touch, does not), FN."""
+    p = fit["stages"]["object"]["contact"]
+    out = []
+    for hand in HANDS:
+        truth, said = bool(gt["contact"][hand]), p[hand] > 0.5
+        kind = ("TP" if said else "FN") if truth else ("FP" if said else "TN")
+        out.append((hand, kind, gt["contact"][f"{hand}_m"]))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset")
+    ap.add_argument("results")
+    args = ap.parse_args(argv)
+    total, by_category, false = Counter(), defaultdict(Counter), []
+    for f in sorted(Path(args.results).glob("*.json")):
+        fit = json.loads(f.read_text())
+        gt_path = Path(args.dataset) / "samples" / f.stem / "gt.json"
+        if not fit.get("stages", {}).get("object", {}).get("contact") or not gt_path.exists():
+            continue
+        gt = json.loads(gt_path.read_text())
+        for hand, kind, dist in decisions(fit, gt):
+            total[kind] += 1
+            by_category[fit["category"]][kind] += 1
+            if kind == "FP":
+                false.append((fit["category"], fit["id"], hand, gt["scene"]["interaction"], dist))
+    n = sum(total.values())
+    print(f"{n} hands: accuracy {(total['TP'] + total['TN']) / max(n, 1):.3f}; "
+          + ", ".join(f"{k} {total[k]}" for k in ("TP", "TN", "FP", "FN")) + "\n")
+    print("| category | TP | TN | FP | FN |\n|---|---|---|---|---|")
+    for c, k in sorted(by_category.items()):
+        print(f"| {c} | {k['TP']} | {k['TN']} | {k['FP']} | {k['FN']} |")
+    print("\njudged to touch, do not (FP): category, scene, hand, interaction, true hand distance (m)")
+    for c, sid, hand, inter, dist in sorted(false):
+        print(f"  {c:16s} {sid:20s} {hand:5s} {inter:6s} {dist:.2f}")
+
+
+if __name__ == "__main__":
+    main()
