@@ -44,6 +44,17 @@ def test_a_wrist_on_the_mask_touches_one_far_away_does_not_and_a_missing_one_is_
     assert np.allclose(gate_values(p), [p["left"], p["right"], p["left"]])
 
 
+
+def test_a_person_almost_hidden_gets_a_probability_not_an_overflow():
+    """A human mask a few pixels tall makes the wrist's gap thousands of
+    heights: the probability is 0, not a math range error."""
+    obs = _obs((20.0, 150.0, 1.0), (150.0, 150.0, 1.0))
+    obs.masks["human"][:] = False
+    obs.masks["human"][30:32, 60:62] = True
+    p = contact_probabilities(obs, FitOptions())
+    assert p["gaps"]["left"] > 50 and p["left"] == 0.0
+    assert p["right"] > 0.95  # on the mask
+
 def test_the_gates_switch_the_contact_terms_per_hand():
     """The contact and reach terms of a hand whose probability is 0 cost
     nothing; the HOI term follows the likelier hand."""

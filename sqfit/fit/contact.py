@@ -24,9 +24,8 @@ two apart worse than the 2D gaps alone.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+from scipy.special import expit
 
 from ..templates.human import COCO17
 
@@ -100,7 +99,7 @@ def contact_probabilities(obs, options):
     out = {}
     for side in HANDS:
         g, scale = gaps[side], options.contact_gap_scale * (2.0 if sources[side] == "elbow" else 1.0)
-        out[side] = 0.5 if g is None else 1.0 / (1.0 + math.exp((g - options.contact_gap) / scale))
+        out[side] = 0.5 if g is None else float(expit((options.contact_gap - g) / scale))
     out["gaps"], out["from"] = gaps, sources
     return out
 
