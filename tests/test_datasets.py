@@ -76,6 +76,26 @@ def test_interactions_touch_or_keep_their_distance():
     assert postures == {"standing", "seated"}
 
 
+def test_reaching_people_stand_outside_the_object_and_are_seen_as_recorded():
+    """An open hood's or lid's free edge lies over the car (or the can):
+    the person reaching for it stands clear of the object, arms aside, and
+    the recorded visible share of the person is what the image shows."""
+    scenes = [make_scene(c, i, 31, 128) for c in ("car_hood", "car_trunk", "trashcan") for i in range(4)]
+    reach = [s for s in scenes if s.gt["scene"]["interaction"] == "reach"]
+    assert len(reach) >= 6
+    arms = ("upper_arm", "forearm", "hand")
+    for s in reach:
+        obj = primitives(s.gt["object"]["primitives"])
+        for rec in s.gt["human"]["primitives"]:
+            if not any(a in rec["name"] for a in arms):
+                centre = np.asarray(rec["translation"], float)[None]
+                assert min(float(o.implicit(centre)[0]) for o in obj) > 1.0, (s.gt["id"], rec["name"])
+    for s in scenes:
+        alone = render([(1, primitives(s.gt["human"]["primitives"]))], s.camera).instance == 1
+        seen = np.count_nonzero(s.gt_masks["human"]) / np.count_nonzero(alone)
+        assert abs(s.gt["scene"]["visible_fraction_human"] - seen) < 0.05, s.gt["id"]
+
+
 def test_keypoint_noise_rates_match_the_documented_model():
     noise = NoiseModel()
     rng = np.random.default_rng(0)

@@ -23,7 +23,7 @@ from ..geometry.camera import Camera, look_at
 from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
 from ..templates.ik import reach, wrist_position
 from ..geometry.placement import set_root_pose, world_to_camera_pose, yaw as yaw_matrix
-from ..render import render, render_masks
+from ..render import render
 from ..render.fast import unit_grid
 from ..templates.template import CATEGORIES, Template, template_data, load_template
 from . import appearance, furniture
@@ -147,6 +147,25 @@ def _seat(h, P, height):
 
 # --------------------------------------------------------------------------
 # interaction poses
+_ARMS = {f"{s}_{n}" for s in ("left", "right") for n in ("upper_arm", "forearm", "hand")}
+
+
+def _step_clear(h, P, obj_posed, u, step=0.05, limit=3.0):
+    """Move the placed person ``P`` back along the floor direction ``u``
+    until no part but the arms (which reach) is inside the object: an open
+    hood's or trunk lid's free edge lies over the car, and a person placed
+    at arm's length from it would stand inside the car's body."""
+    prims = list(obj_posed.primitives.values())
+    keep = [n for n in h.part_names if n not in _ARMS]
+    for _ in range(int(limit / step)):
+        pts = _points(h.pose(P), keep)
+        if min(float(p.implicit(pts).min()) for p in prims) > 1.0:
+            return P
+        for ax, v in zip("xz", (u[0], u[2])):
+            P.set(f"t{ax}", P[f"t{ax}"].value + step * v)
+    return P
+
+
 def _reach_pose(obj_posed, obj, rng, crouch=None, kneel=False):
     h = _human()
     handles = obj_posed.handles()
@@ -177,6 +196,7 @@ def _reach_pose(obj_posed, obj, rng, crouch=None, kneel=False):
     pos = target + d * u + lateral * _left_of(yaw)
     _place(P, yaw + rng.normal(0, 8 * RAD), (pos[0], 1.0, pos[2]))
     _to_floor(h, P)
+    _step_clear(h, P, obj_posed, u)
     P, dist = reach(h, P, side, target + 0.05 * u)
     posture = "kneeling" if kneel else ("squatting" if crouch > 0.5 else "standing")
     return P, {"interaction": "reach", "hand": side, "leaf": leaf, "hand_to_handle_m": dist, "posture": posture}
@@ -514,9 +534,7 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
         mh, mo = h.pose(ph_c), obj.pose(po_c)
         extra = _counter_between(eye, pts_h.mean(0), third) if occluder else []
         fur = furniture.moved(world_f + extra, R_wc, t_wc)
-        both = render_masks(_models(mh, mo, fur), cam)
-        vis_o = both["object"].sum() / max(render_masks({"object": mo}, cam)["object"].sum(), 1)
-        vis_h = both["human"].sum() / max(render_masks({"human": mh}, cam)["human"].sum(), 1)
+        vis_h, vis_o = visible_fractions(mh, mo, fur, cam)
         chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o)
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
@@ -528,6 +546,36 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
                 visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
     return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
                    {**info, **view}, fur, third)
+
+
+def visible_fractions(mh, mo, fur, cam):
+    """The shares of the person's and the object's silhouettes that the
+    image shows.
+
+    Each one's pixels in the scene's depth-tested render (the renderer that
+    makes the image) over its pixels rendered alone.  The fast renderer's painter's
+    order (by each primitive's centre) would count a person behind a car's
+    near side as seen.
+
+    Parameters
+    ----------
+    mh, mo : PosedModel
+        The posed person and object, in the camera's frame.
+    fur : sequence of Superquadric
+        Furniture, in the camera's frame (it hides, it is not counted).
+    cam : Camera
+
+    Returns
+    -------
+    tuple of float
+        ``(human, object)``, each in [0, 1] (0 for a model out of view).
+    """
+    seen = render(_models(mh, mo, list(fur)), cam).instance
+    out = []
+    for i, posed in ((1, mh), (2, mo)):
+        alone = render([(i, list(posed.primitives.values()))], cam).instance == i
+        out.append(float(np.count_nonzero(seen == i) / max(np.count_nonzero(alone), 1)))
+    return tuple(out)
 
 
 def _models(mh, mo, fur):
