@@ -534,21 +534,22 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
         mh, mo = h.pose(ph_c), obj.pose(po_c)
         extra = _counter_between(eye, pts_h.mean(0), third) if occluder else []
         fur = furniture.moved(world_f + extra, R_wc, t_wc)
-        vis_h, vis_o = visible_fractions(mh, mo, fur, cam)
-        chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o)
+        seen = render(_models(mh, mo, list(fur)), cam)  # the image's render, made once
+        vis_h, vis_o = visible_fractions(seen.instance, mh, mo, cam)
+        chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o, seen)
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
         occluder = False  # it hid too much: the next cameras go without it
-    ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o = chosen
+    ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o, seen = chosen
     info["contact"] = hand_contact(mh, mo)
     info["occluder"] = bool(len(fur) > len(world_f))
     view = dict(azimuth_deg=math.degrees(az), elevation_deg=math.degrees(el), distance_m=float(dist),
                 visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
     return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
-                   {**info, **view}, fur, third)
+                   {**info, **view}, fur, third, seen)
 
 
-def visible_fractions(mh, mo, fur, cam):
+def visible_fractions(instance, mh, mo, cam):
     """The shares of the person's and the object's silhouettes that the
     image shows.
 
@@ -559,10 +560,11 @@ def visible_fractions(mh, mo, fur, cam):
 
     Parameters
     ----------
+    instance : (H, W) int array
+        The scene's instance image (:func:`sqfit.render.render`: 1 the
+        person, 2 the object, 3 furniture, which hides but is not counted).
     mh, mo : PosedModel
         The posed person and object, in the camera's frame.
-    fur : sequence of Superquadric
-        Furniture, in the camera's frame (it hides, it is not counted).
     cam : Camera
 
     Returns
@@ -570,11 +572,10 @@ def visible_fractions(mh, mo, fur, cam):
     tuple of float
         ``(human, object)``, each in [0, 1] (0 for a model out of view).
     """
-    seen = render(_models(mh, mo, list(fur)), cam).instance
     out = []
     for i, posed in ((1, mh), (2, mo)):
         alone = render([(i, list(posed.primitives.values()))], cam).instance == i
-        out.append(float(np.count_nonzero(seen == i) / max(np.count_nonzero(alone), 1)))
+        out.append(float(np.count_nonzero(instance == i) / max(np.count_nonzero(alone), 1)))
     return tuple(out)
 
 
@@ -589,8 +590,8 @@ def _model_gt(posed, params):
             "parameters": {p.name: p.value for p in params}}
 
 
-def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur=(), third=None):
-    r = render(_models(mh, mo, list(fur)), cam)
+def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur=(), third=None, r=None):
+    r = render(_models(mh, mo, list(fur)), cam) if r is None else r
     bg = appearance.background((size, size), rng)
     base = rng.uniform(0.1, 0.9, 3)
     alb_o = np.tile(base, (len(obj.parts), 1))  # one material for all parts
