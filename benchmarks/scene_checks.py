@@ -1,0 +1,69 @@
+"""The generator's scenes checked against their own ground truth.
+
+    python benchmarks/scene_checks.py DATASET [DATASET ...]
+
+For each scene of a ``sqfit synth`` dataset: whether a part of the person
+other than the arms has its centre inside one of the object's primitives
+(inside-outside value below 1), and how far the recorded
+``gt["scene"]["visible_fraction_human"]`` is from the share of the person
+that the ground-truth records show in a depth-tested render of the scene.
+Prints the scenes that fail either check, and the counts.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sqfit.datasets.format import read_sample
+from sqfit.evaluation.metrics import primitives
+from sqfit.render import render
+
+ARMS = ("upper_arm", "forearm", "hand")
+
+
+def inside(gt):
+    """The least inside-outside value of the object at the centre of a
+    part of the person that is not an arm (below 1: inside)."""
+    obj = primitives(gt["object"]["primitives"])
+    centres = np.array([r["translation"] for r in gt["human"]["primitives"]
+                        if not any(a in r["name"] for a in ARMS)], float)
+    return min(float(o.implicit(centres).min()) for o in obj)
+
+
+def seen_share(gt, camera):
+    """The share of the person's pixels alone that the scene's render shows."""
+    human = primitives(gt["human"]["primitives"])
+    models = [(1, human), (2, primitives(gt["object"]["primitives"]))]
+    if gt.get("furniture"):
+        models.append((3, primitives(gt["furniture"])))
+    alone = np.count_nonzero(render([(1, human)], camera).instance == 1)
+    return np.count_nonzero(render(models, camera).instance == 1) / max(alone, 1)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("datasets", nargs="+")
+    ap.add_argument("--tolerance", type=float, default=0.1, help="visible share off by more than this is reported")
+    args = ap.parse_args(argv)
+    for root in args.datasets:
+        n, n_inside, n_vis = 0, 0, 0
+        for d in sorted((Path(root) / "samples").iterdir()):
+            gt = json.loads((d / "gt.json").read_text())
+            smp = read_sample(d, gt["id"])
+            n += 1
+            low, share = inside(gt), seen_share(gt, smp.camera)
+            recorded = gt["scene"]["visible_fraction_human"]
+            bad_in, bad_vis = low < 1.0, abs(share - recorded) > args.tolerance
+            n_inside += bad_in
+            n_vis += bad_vis
+            if bad_in or bad_vis:
+                print(f"  {gt['id']:24s} {gt['scene']['interaction']:6s} inside-outside {low:5.2f}  "
+                      f"visible recorded {recorded:.2f}, rendered {share:.2f}")
+        print(f"{root}: {n} scenes, {n_inside} with the person inside the object, "
+              f"{n_vis} with the visible share off by more than {args.tolerance:g}")
+
+
+if __name__ == "__main__":
+    main()
