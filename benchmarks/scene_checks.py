@@ -17,10 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from sqfit.datasets.format import read_sample
+from sqfit.datasets.synth import ARM_PARTS, visible_fractions
 from sqfit.evaluation.metrics import primitives
 from sqfit.render import render
-
-ARMS = ("upper_arm", "forearm", "hand")
 
 
 def inside(gt):
@@ -28,18 +27,16 @@ def inside(gt):
     part of the person that is not an arm (below 1: inside)."""
     obj = primitives(gt["object"]["primitives"])
     centres = np.array([r["translation"] for r in gt["human"]["primitives"]
-                        if not any(a in r["name"] for a in ARMS)], float)
+                        if r["name"] not in ARM_PARTS], float)
     return min(float(o.implicit(centres).min()) for o in obj)
 
 
 def seen_share(gt, camera):
-    """The share of the person's pixels alone that the scene's render shows."""
-    human = primitives(gt["human"]["primitives"])
-    models = [(1, human), (2, primitives(gt["object"]["primitives"]))]
-    if gt.get("furniture"):
-        models.append((3, primitives(gt["furniture"])))
-    alone = np.count_nonzero(render([(1, human)], camera).instance == 1)
-    return np.count_nonzero(render(models, camera).instance == 1) / max(alone, 1)
+    """The share of the person that the ground truth's render of the scene
+    shows (the generator's own measure, on the records it wrote)."""
+    human, obj = primitives(gt["human"]["primitives"]), primitives(gt["object"]["primitives"])
+    models = [(1, human), (2, obj)] + ([(3, primitives(gt["furniture"]))] if gt.get("furniture") else [])
+    return visible_fractions(render(models, camera).instance, human, obj, camera)[0]
 
 
 def main(argv=None):

@@ -10,7 +10,7 @@ import pytest
 import sqfit
 from sqfit.datasets import DatasetError, load, load_behave_frame
 from sqfit.datasets.corrupt import NoiseModel, corrupt_mask, detect_keypoints
-from sqfit.datasets.synth import make_scene, split_ids, synthesize
+from sqfit.datasets.synth import ARM_PARTS, make_scene, split_ids, synthesize
 from sqfit.evaluation.metrics import mask_iou, primitives
 from sqfit.observe.readers import BODY25_TO_COCO17, read_keypoints
 from sqfit.render import render
@@ -83,11 +83,10 @@ def test_reaching_people_stand_outside_the_object_and_are_seen_as_recorded():
     scenes = [make_scene(c, i, 31, 128) for c in ("car_hood", "car_trunk", "trashcan") for i in range(4)]
     reach = [s for s in scenes if s.gt["scene"]["interaction"] == "reach"]
     assert len(reach) >= 6
-    arms = ("upper_arm", "forearm", "hand")
     for s in reach:
         obj = primitives(s.gt["object"]["primitives"])
         for rec in s.gt["human"]["primitives"]:
-            if not any(a in rec["name"] for a in arms):
+            if rec["name"] not in ARM_PARTS:
                 centre = np.asarray(rec["translation"], float)[None]
                 assert min(float(o.implicit(centre)[0]) for o in obj) > 1.0, (s.gt["id"], rec["name"])
     for s in scenes:

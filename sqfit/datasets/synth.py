@@ -147,7 +147,8 @@ def _seat(h, P, height):
 
 # --------------------------------------------------------------------------
 # interaction poses
-_ARMS = {f"{s}_{n}" for s in ("left", "right") for n in ("upper_arm", "forearm", "hand")}
+#: The parts that reach into an object: the only ones a placed person may have inside it.
+ARM_PARTS = frozenset(f"{s}_{n}" for s in ("left", "right") for n in ("upper_arm", "forearm", "hand"))
 
 
 def _step_clear(h, P, obj_posed, u, step=0.05, limit=3.0):
@@ -156,7 +157,7 @@ def _step_clear(h, P, obj_posed, u, step=0.05, limit=3.0):
     hood's or trunk lid's free edge lies over the car, and a person placed
     at arm's length from it would stand inside the car's body."""
     prims = list(obj_posed.primitives.values())
-    keep = [n for n in h.part_names if n not in _ARMS]
+    keep = [n for n in h.part_names if n not in ARM_PARTS]
     for _ in range(int(limit / step)):
         pts = _points(h.pose(P), keep)
         if min(float(p.implicit(pts).min()) for p in prims) > 1.0:
@@ -535,7 +536,8 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
         extra = _counter_between(eye, pts_h.mean(0), third) if occluder else []
         fur = furniture.moved(world_f + extra, R_wc, t_wc)
         seen = render(_models(mh, mo, list(fur)), cam)  # the image's render, made once
-        vis_h, vis_o = visible_fractions(seen.instance, mh, mo, cam)
+        vis_h, vis_o = visible_fractions(seen.instance, list(mh.primitives.values()),
+                                         list(mo.primitives.values()), cam)
         chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o, seen)
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
@@ -549,22 +551,22 @@ def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
                    {**info, **view}, fur, third, seen)
 
 
-def visible_fractions(instance, mh, mo, cam):
+def visible_fractions(instance, human, obj, cam):
     """The shares of the person's and the object's silhouettes that the
     image shows.
 
     Each one's pixels in the scene's depth-tested render (the renderer that
-    makes the image) over its pixels rendered alone.  The fast renderer's painter's
-    order (by each primitive's centre) would count a person behind a car's
-    near side as seen.
+    makes the image) over its pixels rendered alone.  The fast renderer's
+    painter's order (by each primitive's centre) would count a person behind
+    a car's near side as seen.
 
     Parameters
     ----------
     instance : (H, W) int array
         The scene's instance image (:func:`sqfit.render.render`: 1 the
         person, 2 the object, 3 furniture, which hides but is not counted).
-    mh, mo : PosedModel
-        The posed person and object, in the camera's frame.
+    human, obj : list of Superquadric
+        The person's and the object's primitives, in the camera's frame.
     cam : Camera
 
     Returns
@@ -573,8 +575,8 @@ def visible_fractions(instance, mh, mo, cam):
         ``(human, object)``, each in [0, 1] (0 for a model out of view).
     """
     out = []
-    for i, posed in ((1, mh), (2, mo)):
-        alone = render([(i, list(posed.primitives.values()))], cam).instance == i
+    for i, prims in ((1, human), (2, obj)):
+        alone = render([(i, prims)], cam).instance == i
         out.append(float(np.count_nonzero(instance == i) / max(np.count_nonzero(alone), 1)))
     return tuple(out)
 
@@ -590,8 +592,9 @@ def _model_gt(posed, params):
             "parameters": {p.name: p.value for p in params}}
 
 
-def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur=(), third=None, r=None):
-    r = render(_models(mh, mo, list(fur)), cam) if r is None else r
+def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur, third, r):
+    """The scene's image, masks, keypoints and ground truth from the chosen
+    view and ``r``, its depth-tested render."""
     bg = appearance.background((size, size), rng)
     base = rng.uniform(0.1, 0.9, 3)
     alb_o = np.tile(base, (len(obj.parts), 1))  # one material for all parts
