@@ -198,23 +198,45 @@ def fit_human(h, obs, options):
                     seconds=time.perf_counter() - t0)
         return P, info, {}
     starts = orientation_starts(h, P, obs, options, info)
+    Q, inf, tv = _body_stages(h, obs, options, info, [Q for _, _, Q in starts[:2]])
+    check_depth(Q, "human", options)
+    info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
+    return Q, info, tv
+
+
+def _body_stages(h, obs, options, info, starts, posture=None):
+    """Stages human_pose and human_mask from the parameter sets ``starts``:
+    the posture screen (:func:`pose_stage`), or with ``posture`` given, that
+    posture's prior from the first start.  Returns ``(Q, info, term values)``."""
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)}
     best = None
+    if posture is not None:
+        info["posture"] = posture
     for name in ("human_pose", "human_mask"):
         stage = recipes.stage(name)
         holds = _stage_conditions(h, stage, best, obs, options, info)
         if not all(holds(c) for c in stage.when):
             continue
         uses = recipes.active_terms(stage, holds, options.weights)
-        if stage.starts == "best_orientations":
-            info["posture"], best = pose_stage(h, obs, options, stage, uses,
-                                               [free_params(Q, free) for _, _, Q in starts[:2]], info)
+        if stage.starts == "best_orientations" and posture is None:
+            info["posture"], best = pose_stage(h, obs, options, stage, uses, [free_params(Q, free) for Q in starts], info)
             continue
-        Q = free_params(best[0], free)
+        Q = free_params(starts[0] if best is None else best[0], free)
         prob = human_problem(h, stage, Q, uses, evidence.StageEvidence(obs, options, stage, posture=info["posture"]))
         best = _solve(prob, Q, getattr(options, stage.budget), info)
-    Q, inf, tv = best
-    restore_vary(Q, h)
-    check_depth(Q, "human", options)
-    info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
-    return Q, info, tv
+    restore_vary(best[0], h)
+    return best
+
+
+def refine_human(h, obs, options, P, posture):
+    """Stages human_pose and human_mask started at the parameters ``P``
+    with the pose prior at ``posture`` (no orientation starts, no posture
+    screen): where the person's own evidence settles from a given pose, the
+    truth's for instance (``benchmarks/human_from_truth.py``).  Returns
+    ``(params, info)``; ``obs`` must hold keypoints."""
+    if obs.keypoints is None:
+        raise ValueError("obs must hold keypoints: the person's stages fit them")
+    info = {"evaluations": 0}
+    Q, inf, _ = _body_stages(h, obs, options, info, [P], posture=posture)
+    info.update(success=inf["success"], message=inf["message"])
+    return Q, info

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..geometry.camera import Camera
+from ..geometry.camera import Camera, resized_intrinsics
 from ..geometry.view import view_angles, view_rotation
 from . import evidence, recipes
 from .contact import contact_probabilities, gate_values, handle_inputs
@@ -32,11 +32,7 @@ def search_view(obs, max_px):
     w, h = max(1, round(W * max_px / max(H, W))), max(1, round(H * max_px / max(H, W)))
     sx, sy = w / W, h / H
     shrink = lambda m: cv2.resize(m.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA) > 0.5  # noqa: E731
-    K = obs.camera.K.copy()
-    K[0] *= sx
-    K[1] *= sy
-    K[0, 2] += 0.5 * sx - 0.5  # pixel centres: u' + 0.5 = s (u + 0.5)
-    K[1, 2] += 0.5 * sy - 0.5
+    K = resized_intrinsics(obs.camera.K, sx, sy)
     masks = {k: m for k, m in ((k, shrink(m)) for k, m in obs.masks.items()) if m.any()}
     if "object" in obs.masks and "object" not in masks:  # too small to see at max_px: search at full size
         return obs
@@ -77,9 +73,35 @@ def make_search(t, obs, options, ph, regression=None):
     search.inputs.values["K"] = obs.camera.K
     if any(u.term == "search_edges" for u in uses):
         search.inputs.values.update(edge_inputs(obs, options))
+    if any(u.term == "search_shading" for u in uses):
+        search.inputs.values.update(shading_inputs(obs, options))
     if regression is not None:
         search.inputs.values["regressor_parts"] = evidence.part_estimates(t, regression, options)
     return search
+
+
+def shading_inputs(obs, options):
+    """The shading term's inputs on this view of the image: a camera on a
+    grid ``shading_step`` pixels coarser (at 256 px), the flat indices of
+    its cells that lie whole inside the object mask and away from the human
+    mask grown by ``shading_margin_px``, and their colours in [0, 1] with
+    their squares, (n, 6)."""
+    import cv2
+
+    scale = max(obs.image.shape[:2]) / 256.0
+    step = max(1, round(options.shading_step * scale))
+    H, W = obs.image.shape[:2]
+    w, h = -(-W // step), -(-H // step)
+    valid = np.asarray(obs.masks["object"], bool)
+    if "human" in obs.masks:
+        k = 2 * max(1, round(options.shading_margin_px * scale)) + 1
+        valid = valid & ~cv2.dilate(obs.masks["human"].astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
+    whole = cv2.resize(valid.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA) > 0.99
+    colours = cv2.resize(obs.image.astype(np.float32) / 255.0, (w, h), interpolation=cv2.INTER_AREA)
+    idx = np.flatnonzero(whole)
+    c = colours.reshape(-1, 3)[idx].astype(float)
+    camera = Camera(resized_intrinsics(obs.camera.K, w / W, h / H), w, h)
+    return {"shading_camera": camera, "shading_index": idx, "shading_moments": np.hstack([c, c * c])}
 
 
 def edge_inputs(obs, options):

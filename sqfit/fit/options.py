@@ -36,6 +36,7 @@ class Weights:
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
     search_edges: float = 0.0  # rendered part seams against the image's edges inside the object mask, both ways
+    search_shading: float = 0.0  # the image's colours in the mask left unexplained by the pose's box faces
     # (off: at the true pose it places the part states worse than the masks alone; docs/results.md)
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
     search_handle: float = 0.0  # handle categories: a detected wrist on a moving part's projected handle (off:
@@ -142,6 +143,8 @@ class FitOptions:
     edge_cap_px: float = 8.0  # the edge term's distances are capped at this, at 256 px
     edge_margin_px: int = 3  # the edge term looks this far inside the object mask and away from the human's
     edge_thresholds: tuple = (20, 50)  # Canny's low and high thresholds for the edge term (each colour channel)
+    shading_step: int = 2  # the shading term renders faces on a grid this many pixels coarser (at 256 px)
+    shading_margin_px: int = 2  # ... and leaves out object pixels this near the human mask (at 256 px)
     proxy_erode_px: int = 3  # the IUV proxy's seeds: each part's expected region eroded by this
     reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
     reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond

@@ -153,6 +153,7 @@ STAGES = (
         Use("search_coverage", "search_coverage"),
         Use("search_parts", "search_parts"),
         Use("search_edges", "search_edges", when=("moving_parts",)),
+        Use("search_shading", "search_shading"),
         Use("scale_prior", "search_scale_prior"),
         Use("part_prior", "search_part_prior", when=("regression",)),
         Use("handle", "search_handle", when=("keypoints", "hoi", "handle_category")),

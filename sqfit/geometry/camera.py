@@ -18,6 +18,21 @@ def project_xy(K, x, y, z):
     return K[0][0] * x / zz + K[0][2], K[1][1] * y / zz + K[1][2]
 
 
+def resized_intrinsics(K, sx, sy):
+    """The intrinsics of ``K`` for the image resized by ``sx`` across and
+    ``sy`` down, pixel centres kept (``u' + 0.5 = sx (u + 0.5)``).
+
+    >>> resized_intrinsics(np.diag([100.0, 100.0, 1.0]), 0.5, 0.5)[:2].tolist()
+    [[50.0, 0.0, -0.25], [0.0, 50.0, -0.25]]
+    """
+    K = np.array(K, float)
+    K[0] *= sx
+    K[1] *= sy
+    K[0, 2] += 0.5 * sx - 0.5
+    K[1, 2] += 0.5 * sy - 0.5
+    return K
+
+
 @dataclass(frozen=True)
 class Camera:
     """A pinhole camera: intrinsics ``K`` and image size.

@@ -111,6 +111,36 @@ def part_seams(labels):
     return out
 
 
+def region_variance_share(values, labels, moments=None):
+    """The share of the variance of ``values`` (n, c) that the regions
+    ``labels`` (n,) int leave unexplained: over the entries whose label is
+    positive (the others are left out), the sum of squared deviations from
+    each region's mean over those from their overall mean, in [0, 1] (1 for
+    one region, constant values or fewer than two entries).  ``moments``
+    may hold ``[values, values ** 2]`` (n, 2 c), computed once.
+
+    >>> v = np.array([[0.0], [0.0], [1.0], [1.0], [5.0]])
+    >>> region_variance_share(v, np.array([1, 1, 2, 2, 0])), region_variance_share(v, np.array([1, 1, 1, 1, 0]))
+    (0.0, 1.0)
+    """
+    labels = np.asarray(labels)
+    if moments is None:
+        values = np.asarray(values, float).reshape(len(labels), -1)
+        moments = np.hstack([values, values * values])
+    k = moments.shape[1]
+    nl = int(labels.max(initial=0)) + 1
+    sums = np.bincount((labels[:, None] * k + np.arange(k)).ravel(), moments.ravel(), minlength=nl * k).reshape(nl, k)
+    n = np.bincount(labels, minlength=nl).astype(float)
+    sums, n = sums[1:], n[1:]
+    seen = n.sum()
+    if seen < 2:
+        return 1.0
+    s1, s2 = sums[:, : k // 2], sums[:, k // 2:]
+    total = float(s2.sum() - (s1.sum(0) ** 2).sum() / seen)
+    within = float(s2.sum() - (s1[n > 0] ** 2 / n[n > 0, None]).sum())
+    return float(min(max(within / total, 0.0), 1.0)) if total > 1e-12 else 1.0
+
+
 def capped_mean_distance(points, distance, cap):
     """The mean of ``distance`` (H, W) over the pixels ``points`` (H, W)
     bool, each capped at ``cap`` and divided by it (0 without points)."""

@@ -109,3 +109,51 @@ def render_masks(models, camera: Camera, grid=None) -> dict:
             for k in ks:
                 out[(key, int(scene.part[k]))] = img == k + 1
     return out
+
+
+#: The four corners of each face of the unit box, in order around the face:
+#: faces +x, -x, +y, -y, +z, -z (the face's axis and sign), (6, 4, 3).
+_BOX_FACES = np.array([[[s, -1, -1], [s, 1, -1], [s, 1, 1], [s, -1, 1]] for s in (1, -1)]
+                      + [[[-1, s, -1], [1, s, -1], [1, s, 1], [-1, s, 1]] for s in (1, -1)]
+                      + [[[-1, -1, s], [1, -1, s], [1, 1, s], [-1, 1, s]] for s in (1, -1)], float)
+_BOX_NORMALS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+_AXIS = np.array([0, 0, 1, 1, 2, 2])  # each face's axis ...
+_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])  # ... and side
+
+
+def visible_faces(size, R, t):
+    """The faces of primitives' bounding boxes that face the camera (at the
+    origin), for ``m`` primitives: ``size`` (m, 3) half-extents, ``R`` (m,
+    3, 3), ``t`` (m, 3), camera frame.  Returns ``(corners (k, 4, 3),
+    centres (k, 3), index (k,))`` of the k such faces, ``index`` being ``6
+    i + f`` for face ``f`` (+x, -x, +y, -y, +z, -z of its own axes) of
+    primitive ``i``."""
+    size, R, t = (np.asarray(a, float) for a in (size, R, t))
+    m = len(size)
+    Rt = np.transpose(R, (0, 2, 1))
+    corners = (_BOX_FACES.reshape(1, 24, 3) * size[:, None, :]) @ Rt + t[:, None, :]
+    normals = Rt[:, _AXIS] * _SIGN[None, :, None]  # row k of R^T is the primitive's axis k
+    centres = normals * size[:, _AXIS, None] + t[:, None, :]
+    facing = np.sum(normals * centres, axis=2) < 0.0
+    return corners.reshape(m, 6, 4, 3)[facing], centres[facing], np.flatnonzero(facing)
+
+
+def render_faces(scene: SceneArrays, camera: Camera) -> np.ndarray:
+    """Face labels (H, W) int32 of the primitives' bounding boxes: 0
+    background, else ``6 k + f + 1`` for face ``f`` (as in
+    :func:`visible_faces`) of primitive ``k``, the faces that face the
+    camera filled far to near by their centres' depth.  Under one light a
+    box's faces have different brightness, so the regions say where the
+    image's shading should change (render on a coarser camera for speed)."""
+    img = np.zeros((camera.height, camera.width), np.int32)
+    corners, centres, index = visible_faces(scene.size, scene.R, scene.translation)
+    front = np.all(corners[..., 2] > 1e-3, axis=1)
+    if not front.any():
+        return img
+    q, K = corners[front], camera.K
+    uv = np.stack([K[0, 0] * q[..., 0] / q[..., 2] + K[0, 2], K[1, 1] * q[..., 1] / q[..., 2] + K[1, 2]], axis=-1)
+    pts = np.round(np.clip(uv, -1e6, 1e6) * float(1 << _SHIFT)).astype(np.int32)
+    labels = index[front] + 1
+    for j in np.argsort(-centres[front, 2]):
+        cv2.fillConvexPoly(img, pts[j], int(labels[j]), lineType=cv2.LINE_8, shift=_SHIFT)
+    return img

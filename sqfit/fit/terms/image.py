@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 
-from ...observe.maps import capped_mean_distance, outside_distance, part_seams
+from ...observe.maps import capped_mean_distance, outside_distance, part_seams, region_variance_share
+from ...render.fast import render_faces
+from ...render.scene import SceneArrays
 from ..pointwise import concat
 from . import formulas as f
 from .registry import register
@@ -146,3 +148,23 @@ def search_edges(ctx, inputs):
     to_edge = capped_mean_distance(seams, inputs.array("edge_distance"), cap)
     to_seam = capped_mean_distance(edges, outside_distance(seams), cap) if edges.any() else 0.0
     return [math.sqrt(to_edge), math.sqrt(to_seam)]
+
+
+@register("search_shading", numeric=True)
+def search_shading(ctx, inputs):
+    """The image's colours inside the object mask against the faces of the
+    parts' boxes that the pose turns to the camera (the fast face render,
+    :func:`~sqfit.render.fast.render_faces`, on the coarser camera of the
+    input ``shading_camera``): the share of the colours' variance that the
+    faces leave unexplained (:func:`~sqfit.observe.maps.region_variance_share`;
+    the mask's pixels that no face covers count as one region).
+    Under one light and one material per part, each face has its own
+    brightness, so the truth's faces split the colours where they change;
+    a pose turned the wrong way, whose silhouette may be as good, does not."""
+    raw = [ctx.object.raw[p.name] for p in ctx.template.parts]
+    scene = SceneArrays(*(np.array([r[k] for r in raw]) for k in range(4)), np.full(len(raw), 2),
+                        np.arange(len(raw)), ctx.template.part_names)
+    faces = render_faces(scene, inputs.array("shading_camera")).ravel()[inputs.array("shading_index")]
+    # the mask's pixels that no face covers are one region more: a pose that
+    # leaves a hard part of the mask uncovered does not escape its colours
+    return [math.sqrt(region_variance_share(None, faces + 1, inputs.array("shading_moments")))]
