@@ -27,15 +27,6 @@ from sqfit.fit.human import fit_human, refine_human
 POSTURES = {"standing": "standing", "seated": "sitting_chair", "kneeling": "kneeling", "squatting": "squatting"}
 
 
-def true_parameters(h, gt):
-    """The human template's parameters at the ground truth's values."""
-    P = h.parameters()
-    for name, value in gt["human"]["parameters"].items():
-        if name in P.names(varying_only=False):
-            P.set(name, value, clip=True)
-    return P
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset")
@@ -51,7 +42,7 @@ def main(argv=None):
         obs = check_inputs(s.image, {k: m for k, m in s.masks.items() if m.any()}, s.category, s.keypoints, s.camera)
         fitted, _, _ = fit_human(h, obs, opts)
         posture = POSTURES.get(s.gt["scene"]["posture"], "standing")
-        refined, _ = refine_human(h, obs, opts, true_parameters(h, s.gt), posture)
+        refined, _ = refine_human(h, obs, opts, h.parameters_at(s.gt["human"]["parameters"]), posture)
         rows.append((fitted["tz"].value / z, refined["tz"].value / z))
         print(f"{s.id:24s} depth {z:5.2f} m  fit {rows[-1][0]:.3f}  from the truth {rows[-1][1]:.3f}", flush=True)
     err = np.abs(np.log(np.array(rows)))

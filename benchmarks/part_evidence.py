@@ -45,10 +45,7 @@ def _search(s, opts):
 
 
 def _vector(search, t, values):
-    P = t.parameters()
-    for k, v in values.items():
-        P.set(k, v, clip=True)
-    return search.space.from_params(P)
+    return search.space.from_params(t.parameters_at(values))
 
 
 def _error(joint, q, truth):

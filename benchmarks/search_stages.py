@@ -35,13 +35,6 @@ def _angle(z, z_true):
     return float(np.degrees(rotation_angle_between(matrix_from_axis_angle(z[:3]), matrix_from_axis_angle(z_true[:3]))))
 
 
-def _true_vector(search, t, values):
-    P = t.parameters()
-    for k, v in values.items():
-        P.set(k, v, clip=True)
-    return search.space.from_params(P)
-
-
 def scene_steps(s, opts, within):
     """``(near (5,) bool, truth refined lower, flip record or None)`` of one scene."""
     t = sqfit.load_template(s.category)
@@ -49,7 +42,7 @@ def scene_steps(s, opts, within):
     regression = regression_of(t, obs, opts)
     search = make_search(t, search_view(obs, opts.search_max_px), opts, None, regression)
     sp = search.space
-    z_true = _true_vector(search, t, s.gt["object"]["parameters"])
+    z_true = sp.from_params(t.parameters_at(s.gt["object"]["parameters"]))
     hyps = search_starts(search, opts, regression)
     starts = hyps[: max(opts.coarse_hypotheses, opts.keep_hypotheses)]
     coarse = sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), opts.search_coarse_evals,

@@ -54,9 +54,7 @@ def measure(dataset, out, ids):
             obs = search_view(check_inputs(s.image, masks, s.category, keypoints, s.camera), options.search_max_px)
             search = make_search(t, obs, options, None)
             search.inputs.values.update(edge_inputs(obs, options))
-            P = t.parameters()
-            for k, v in s.gt["object"]["parameters"].items():
-                P.set(k, v, clip=True)
+            P = t.parameters_at(s.gt["object"]["parameters"])
             sp = search.space
             z = sp.from_params(P)
             free = sp.indices("rotation", "translation", "depth", "log_scale", "joints")

@@ -86,11 +86,8 @@ def test_shading_term_tells_an_open_refrigerator_from_its_half_turn():
 def _scene_search(category, idx):
     s = make_scene(category, idx, 77, 160)
     t = sqfit.load_template(category)
-    P = t.parameters()
-    for k, v in s.gt["object"]["parameters"].items():
-        P.set(k, v)
     search = _shading_search(s, t)
-    return s, t, search, search.space.from_params(P)
+    return s, t, search, search.space.from_params(t.parameters_at(s.gt["object"]["parameters"]))
 
 
 def _turned(z, degrees):

@@ -163,10 +163,7 @@ class FitResult:
             if not md:
                 return None
             t = load_template(name)
-            P = t.parameters()
-            for k, v in md["parameters"].items():
-                P.set(k, v, clip=True)
-            return t.pose(P)
+            return t.pose(t.parameters_at(md["parameters"]))
 
         return cls(category=d["category"], variant=d.get("variant", "full"),
                    human=model(d.get("human"), "human"), object=model(d.get("object"), d["category"]),

@@ -229,6 +229,19 @@ class Template:
                     P.add(Parameter(f"{p.name}.{ax}", float(np.clip(0.0, lo, hi)), lo, hi, vary=bool(hi > lo)))
         return P
 
+    def parameters_at(self, values) -> Parameters:
+        """:meth:`parameters` set to the named ``values`` (a fit result's or
+        a ground truth's ``"parameters"``), each clipped into its bounds.
+
+        >>> t = load_template("laptop")
+        >>> bool(t.parameters_at({"tz": 2.0, "lid.q": 99.0})["lid.q"].value == t.part("lid").joint.limits[1])
+        True
+        """
+        P = self.parameters()
+        for name, value in values.items():
+            P.set(name, value, clip=True)
+        return P
+
     def part_states(self, params=None) -> dict:
         """Leaf joint values (radians or metres) of a parameter set."""
         values = (params or self.parameters()).values()
