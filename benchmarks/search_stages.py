@@ -3,8 +3,8 @@
     python benchmarks/search_stages.py DATASET [--within DEG] [--option NAME=VALUE ...]
 
 For every scene of a ``sqfit synth`` dataset, the object search runs as the
-fit runs it (:func:`sqfit.fit.object.search_starts` and the steps of
-:func:`sqfit.fit.object.refine`), but without the person (so without the
+fit runs it (:func:`sqfit.fit.object.search_starts`, :func:`~sqfit.fit.object.coarse_fits`
+and :func:`~sqfit.fit.object.full_fits`), but without the person (so without the
 person's priors), with the regressor when the options use it.  At each step
 it notes whether a candidate lies within ``--within`` degrees (default 25)
 of the true rotation: among all the starts, among those that get a coarse
@@ -17,7 +17,6 @@ are listed with both losses and both image losses.
 """
 
 import argparse
-import ast
 
 import numpy as np
 
@@ -25,7 +24,8 @@ import sqfit
 from sqfit.datasets import load
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
-from sqfit.fit.object import make_search, regression_of, search_starts, search_view
+from sqfit.cli.main import _parse_pairs
+from sqfit.fit.object import coarse_fits, full_fits, make_search, regression_of, search_starts, search_view
 from sqfit.geometry.rotations import matrix_from_axis_angle, rotation_angle_between
 
 STEPS = ("all starts", "coarse set", "refined set", "after refining", "best")
@@ -45,13 +45,9 @@ def scene_steps(s, opts, within):
     z_true = sp.from_params(t.parameters_at(s.gt["object"]["parameters"]))
     hyps = search_starts(search, opts, regression)
     starts = hyps[: max(opts.coarse_hypotheses, opts.keep_hypotheses)]
-    coarse = sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), opts.search_coarse_evals,
-                                     sp.steps(opts.search_steps_coarse))[::-1] for _, z in starts), key=lambda a: a[0])
-    full = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
-    kept = coarse[: opts.keep_hypotheses]
-    refined = sorted((search.optimise(z, full, opts.search_evals, sp.steps(opts.search_steps))[::-1] for _, z in kept),
-                     key=lambda a: a[0])
-    z_ref, loss_ref = search.optimise(z_true, full, opts.search_evals, sp.steps(opts.search_steps))
+    kept = coarse_fits(search, hyps, opts)[: opts.keep_hypotheses]
+    refined, full, steps = full_fits(search, kept, opts)
+    z_ref, loss_ref = search.optimise(z_true, full, opts.search_evals, steps)
     near = lambda cands: any(_angle(z, z_true) < within for _, z in cands)  # noqa: E731
     steps = np.array([near(hyps), near(starts), near(kept), near(refined), _angle(refined[0][1], z_true) < within])
     best_loss, best = refined[0]
@@ -67,14 +63,7 @@ def main(argv=None):
     ap.add_argument("--within", type=float, default=25.0, help="degrees from the true rotation (default 25)")
     ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="a fit option, repeatable")
     args = ap.parse_args(argv)
-    overrides = {}
-    for item in args.option:
-        name, value = item.split("=", 1)
-        try:
-            overrides[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            overrides[name] = value
-    opts = FitOptions().with_overrides(**overrides)
+    opts = FitOptions().with_overrides(**_parse_pairs(args.option, ap, "--option"))
     ds = load(args.dataset, "test")
     counts, lower, flips, n = np.zeros(len(STEPS), int), 0, [], 0
     for i in range(len(ds)):

@@ -168,11 +168,21 @@ class ObjectPose(_Posed):
                 for p in handle_leaves(self.template)]
 
     @cached_property
+    def scene(self):
+        """The posed parts as :class:`~sqfit.render.scene.SceneArrays` in
+        the template's part order (numbers only: the search's renders)."""
+        from ..render.scene import SceneArrays
+
+        raw = [self.raw[p.name] for p in self.template.parts]
+        return SceneArrays(*(np.array([r[k] for r in raw]) for k in range(4)), np.full(len(raw), 2),
+                           np.arange(len(raw)), self.template.part_names)
+
+    @cached_property
     def labels(self):
         """The fast render's part labels (H, W) (the search only)."""
         if self._render is None:
             raise ValueError("this object pose has no fast render (the search's terms need one)")
-        return self._render(self.raw)
+        return self._render(self.scene)
 
     @cached_property
     def silhouette(self):

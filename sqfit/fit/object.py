@@ -181,18 +181,31 @@ def search_starts(search, options, regression=None):
     return hyps
 
 
-def refine(search, hyps, options):
-    """The best hypotheses: translation and size first, then everything;
-    then the IUV proxy's rounds.  Returns ``(loss, z)`` sorted."""
+def coarse_fits(search, hyps, options):
+    """The best ``coarse_hypotheses`` starts of ``hyps`` with their
+    translation and size fitted (``search_coarse_evals`` each); returns
+    ``(loss, z)`` sorted."""
     sp = search.space
-    coarse_steps, steps = sp.steps(options.search_steps_coarse), sp.steps(options.search_steps)
     starts = hyps[: max(options.coarse_hypotheses, options.keep_hypotheses)]
-    coarse = sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), options.search_coarse_evals,
-                                     coarse_steps)[::-1] for _, z in starts), key=lambda a: a[0])
-    full = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
-    refined = sorted((search.optimise(z, full, options.search_evals, steps)[::-1]
-                      for _, z in coarse[: options.keep_hypotheses]), key=lambda a: a[0])
+    return sorted((search.optimise(z, sp.indices("translation", "depth", "log_scale"), options.search_coarse_evals,
+                                   sp.steps(options.search_steps_coarse))[::-1] for _, z in starts), key=lambda a: a[0])
+
+
+def full_fits(search, candidates, options):
+    """Each ``(loss, z)`` of ``candidates`` refined over every parameter
+    (``search_evals`` each); returns ``(refined sorted, full indices, steps)``."""
+    sp = search.space
+    full, steps = sp.indices("rotation", "translation", "depth", "log_scale", "joints"), sp.steps(options.search_steps)
+    refined = sorted((search.optimise(z, full, options.search_evals, steps)[::-1] for _, z in candidates),
+                     key=lambda a: a[0])
     return refined, full, steps
+
+
+def refine(search, hyps, options):
+    """The best hypotheses: translation and size first (:func:`coarse_fits`),
+    then everything for the best ``keep_hypotheses`` (:func:`full_fits`).
+    Returns ``(refined, full, steps)``, ``refined`` the ``(loss, z)`` sorted."""
+    return full_fits(search, coarse_fits(search, hyps, options)[: options.keep_hypotheses], options)
 
 
 def proxy_rounds(search, refined, full, steps, obs, options):

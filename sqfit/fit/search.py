@@ -25,7 +25,6 @@ from ..geometry.view import elevation_view
 from ..geometry.placement import yaw as yaw_matrix
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..render.fast import render_labels
-from ..render.scene import SceneArrays
 from ..templates.articulated import Parameter, Parameters
 from .context import ObjectPose, TermContext
 from .problem import NumericInputs
@@ -183,17 +182,13 @@ class ObjectSearch:
         return c, self.cam.rays(c[None])[0], float(self.obj.sum() + 0.5 * hidden)
 
     # loss ----------------------------------------------------------------------
-    def render_raw(self, raw):
-        """Part labels (H, W) of posed primitives on the fast renderer."""
-        prims = [raw[p.name] for p in self.t.parts]
-        scene = SceneArrays(np.array([p[0] for p in prims]), np.array([p[1] for p in prims]),
-                            np.array([p[2] for p in prims]), np.array([p[3] for p in prims]),
-                            np.full(len(prims), 2), self._part_index, self.t.part_names)
+    def render_scene(self, scene):
+        """Part labels (H, W) of the posed parts ``scene`` (SceneArrays) on the fast renderer."""
         return render_labels(scene, self.cam, labels=self._part_index + 1)
 
     def pose(self, z):
         """The :class:`ObjectPose` of ``z``."""
-        return ObjectPose(self.t, self.space.pose_values(z), log_scale=z[6:9], render=self.render_raw)
+        return ObjectPose(self.t, self.space.pose_values(z), log_scale=z[6:9], render=self.render_scene)
 
     def render(self, z):
         return self.pose(z).labels

@@ -116,7 +116,6 @@ def render_masks(models, camera: Camera, grid=None) -> dict:
 _BOX_FACES = np.array([[[s, -1, -1], [s, 1, -1], [s, 1, 1], [s, -1, 1]] for s in (1, -1)]
                       + [[[-1, s, -1], [1, s, -1], [1, s, 1], [-1, s, 1]] for s in (1, -1)]
                       + [[[-1, -1, s], [1, -1, s], [1, 1, s], [-1, 1, s]] for s in (1, -1)], float)
-_BOX_NORMALS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 _AXIS = np.array([0, 0, 1, 1, 2, 2])  # each face's axis ...
 _SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])  # ... and side
 

@@ -14,7 +14,6 @@ import numpy as np
 
 from ...observe.maps import capped_mean_distance, outside_distance, part_seams, region_variance_share
 from ...render.fast import render_faces
-from ...render.scene import SceneArrays
 from ..pointwise import concat
 from . import formulas as f
 from .registry import register
@@ -161,10 +160,7 @@ def search_shading(ctx, inputs):
     Under one light and one material per part, each face has its own
     brightness, so the truth's faces split the colours where they change;
     a pose turned the wrong way, whose silhouette may be as good, does not."""
-    raw = [ctx.object.raw[p.name] for p in ctx.template.parts]
-    scene = SceneArrays(*(np.array([r[k] for r in raw]) for k in range(4)), np.full(len(raw), 2),
-                        np.arange(len(raw)), ctx.template.part_names)
-    faces = render_faces(scene, inputs.array("shading_camera")).ravel()[inputs.array("shading_index")]
+    faces = render_faces(ctx.object.scene, inputs.array("shading_camera")).ravel()[inputs.array("shading_index")]
     # the mask's pixels that no face covers are one region more: a pose that
     # leaves a hard part of the mask uncovered does not escape its colours
     return [math.sqrt(region_variance_share(None, faces + 1, inputs.array("shading_moments")))]
