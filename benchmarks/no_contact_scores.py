@@ -5,8 +5,9 @@ accepted fits whose object covers its mask poorly.
 
 From ``sqfit eval``'s rows (cached in RESULTS): the flip rate of the scenes
 where the person touches the object (``gt["contact"]``, either hand) and of
-the others; how many of the others keep both fitted hands more than 10 cm
-from the object (``hands_clear``); and the fits accepted with a plain object
+the others; how many of the others whose true hands are more than 10 cm
+from the object keep both fitted hands that far from it (``hands_clear``);
+and the fits accepted with a plain object
 mask IoU below 0.5 on a mask of at least ``object_iou_min_pixels`` pixels
 (the fit's own guard forgives a boundary ``object_iou_tolerance_px`` off).
 """
@@ -45,7 +46,8 @@ def main(argv=None):
             poor.append((iou, row["id"]))
     for touch, (k, n) in flips.items():
         print(f"flips {'with' if touch else 'without'} contact: {k} of {n} ({k / max(n, 1):.0%})")
-    print(f"no contact, hands clear: {clear[0]} of {clear[1]} scenes ({clear[0] / max(clear[1], 1):.0%})")
+    print(f"no contact, true hands clear, fitted hands clear: {clear[0]} of {clear[1]} scenes "
+          f"({clear[0] / max(clear[1], 1):.0%})")
     print(f"accepted with plain object mask IoU < 0.5: {len(poor)}")
     for iou, sid in sorted(poor):
         print(f"  {sid:24s} {iou:.3f}")

@@ -21,20 +21,9 @@ from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
 from sqfit.fit.context import TermContext
 from sqfit.fit.object import edge_inputs, make_search, search_view
+from sqfit.fit.search import turned
 from sqfit.fit.terms import TERMS, sum_of_squares
-from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from sqfit.templates.template import load_template
-
-
-def turned(search, z):
-    """``z`` turned half about the template's up axis through its parts' centre."""
-    R = matrix_from_axis_angle(z[:3])
-    centre = np.mean([np.asarray(p[2], float) for p in search.pose(z).raw.values()], axis=0)
-    up = np.asarray(search.t.up, float)
-    Rt = R @ matrix_from_axis_angle(np.pi * up / np.linalg.norm(up))
-    out = np.array(z, float)
-    out[:3], out[3:6] = axis_angle_from_matrix(Rt), centre + Rt @ (R.T @ (out[3:6] - centre))
-    return out
 
 
 def scores(search, z, options):

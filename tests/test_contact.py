@@ -105,6 +105,22 @@ def test_contact_scores_of_a_fit():
     assert contact_scores(pred, {}) == (None, None)
 
 
+def test_hands_clear_is_scored_only_where_the_true_hands_are_clear():
+    """A scene without contact scores whether the fitted hands stay clear of
+    the fitted object, unless a true hand itself is within HAND_CLEAR_M of
+    it (a reach that stops short): there a fit at the truth would fail."""
+    s = next(s for s in (make_scene("refrigerator", i, 77, size=128) for i in range(40))
+             if s.gt["scene"]["interaction"] == "apart")
+    gt = s.gt
+    assert min(gt["contact"]["left_m"], gt["contact"]["right_m"]) > HAND_CLEAR_M
+    pred = {"human": gt["human"], "object": gt["object"]}
+    assert contact_scores(pred, gt) == (None, True)
+    near = {**gt, "contact": {**gt["contact"], "right_m": 0.06}}
+    assert contact_scores(pred, near) == (None, None)
+    old = {**gt, "contact": {"left": False, "right": False}}  # distances not recorded: scored
+    assert contact_scores(pred, old) == (None, True)
+
+
 def test_a_non_contact_scene_keeps_its_object_off_the_hand():
     """A person standing apart from a refrigerator: the fit decides no
     contact and leaves the fitted hands clear of the fitted object (the

@@ -491,6 +491,58 @@ def test_part_seams_and_the_edges_inside_the_object_mask():
     assert capped_mean_distance(np.zeros_like(edges), d, 8.0) == 0.0
 
 
+def test_dark_lines_are_the_gaps_between_parts_not_the_creases():
+    """A bright face, a crease to a darker face (a step of brightness) and a
+    2-px gap darkened to 0.55 of each face: the dark lines are the gaps
+    (on the dark face too: the contrast is relative), never the crease,
+    and only inside the region given."""
+    from sqfit.observe.maps import dark_lines
+
+    image = np.zeros((30, 60, 3), np.uint8)
+    image[:, :30], image[:, 30:] = 200, 60  # the crease at column 30
+    image[:, 12:14] = 110  # a gap on the bright face ...
+    image[:, 44:46] = 33  # ... and on the dark one
+    inside = np.ones((30, 60), bool)
+    inside[:, 50:] = False
+    cols = set(np.nonzero(dark_lines(image, inside, 5, 0.15))[1].tolist())
+    assert cols == {12, 13, 44, 45}
+    assert not dark_lines(image, inside, 5, 0.6).any()  # gaps at 0.55 are not darker than by 0.6
+
+
+def test_the_turn_check_turns_a_flipped_washing_machine_back():
+    """A washing machine whose person stands apart: refined, its twin turned
+    half about the up axis explains the mask within ``turn_tolerance`` of
+    the truth, so a search that finds the twin has no reason to leave it;
+    the dark lines of the door's gap turn it back to within 25 degrees of
+    the truth.  From the truth, the check keeps the truth, and with a
+    margin no seams can reach it keeps the twin."""
+    from dataclasses import replace
+
+    from sqfit.fit.object import make_search, search_view, turn_check
+    from sqfit.fit.search import turned
+    from sqfit.geometry.rotations import rotation_angle_between
+
+    s = make_scene("washing_machine", 5, 77, 160)
+    assert s.gt["scene"]["interaction"] == "apart"
+    t, o = sqfit.load_template("washing_machine"), FitOptions()
+    obs = search_view(check_inputs(s.image, s.masks, s.category, None, s.camera), o.search_max_px)
+    search = make_search(t, obs, o, None)
+    sp = search.space
+    z = sp.from_params(t.parameters_at(s.gt["object"]["parameters"]))
+    full, steps = sp.indices("rotation", "translation", "depth", "log_scale", "joints"), sp.steps(o.search_steps)
+    truth, truth_loss = search.optimise(z, full, o.search_evals, steps)
+    twin, twin_loss = search.optimise(turned(search, z), full, o.search_evals, steps)
+
+    def error(v):
+        return math.degrees(rotation_angle_between(matrix_from_axis_angle(v[:3]), matrix_from_axis_angle(z[:3])))
+
+    assert error(twin) > 150 and abs(twin_loss - truth_loss) < o.turn_tolerance
+    loss, back, info = turn_check(search, twin_loss, twin, obs, o)
+    assert info["turned"] and error(back) < 25 and loss <= twin_loss + o.turn_tolerance
+    assert not turn_check(search, truth_loss, truth, obs, o)[2]["turned"]
+    assert not turn_check(search, twin_loss, twin, obs, replace(o, turn_margin=2.0))[2]["turned"]
+
+
 @pytest.mark.parametrize("cat, idx", [("trashcan", 9), ("door", 4)])
 def test_the_persons_floor_gives_the_search_a_high_or_low_cameras_elevation(cat, idx):
     """A camera 64 degrees above the floor (the trashcan) or 19 below it (the

@@ -226,8 +226,12 @@ def contact_scores(pred, gt):
     """``(contact_accuracy, hands_clear)`` of one fit: the share of the two
     hands whose contact probability (above 0.5 or not; 0.5 counts half)
     agrees with the ground truth, and, in a scene where neither hand
-    touches, whether the fitted hands stay :data:`HAND_CLEAR_M` from the
-    fitted object (None elsewhere, or without the data)."""
+    touches and both true hands are :data:`HAND_CLEAR_M` or more from the
+    object (``gt["contact"]["left_m"]``, ``"right_m"``, when recorded),
+    whether the fitted hands stay that far from the fitted object (None
+    elsewhere, or without the data).  A hand that stops 6 cm short of a
+    car's lid touches nothing, but a fit that keeps it there is right, so
+    such scenes are not scored."""
     truth = gt.get("contact")
     probs = ((pred.get("stages") or {}).get("object") or {}).get("contact")
     if not truth:
@@ -238,7 +242,9 @@ def contact_scores(pred, gt):
                              for s in ("left", "right")]))
     clear = None
     ph, po = (pred.get("human") or {}).get("primitives"), (pred.get("object") or {}).get("primitives")
-    if not (truth["left"] or truth["right"]) and ph and po:
+    apart = not (truth["left"] or truth["right"]) and all(truth.get(f"{h}_m", np.inf) > HAND_CLEAR_M
+                                                          for h in ("left", "right"))
+    if apart and ph and po:
         clear = bool(hand_gap_m(ph, po) > HAND_CLEAR_M)
     return acc, clear
 

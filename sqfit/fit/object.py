@@ -13,11 +13,13 @@ from ..geometry.camera import Camera, resized_intrinsics
 from ..geometry.view import view_angles, view_rotation
 from . import evidence, recipes
 from .contact import contact_probabilities, gate_values, handle_inputs
-from .context import HumanPose
+from .context import HumanPose, TermContext
 from .evidence import conditions
 from .failures import check_depth
+from .problem import NumericInputs
 from .scene import floor_from_human, hoi_statistics, human_template, part_label_map
-from .search import ObjectSearch, initial_translation, rotation_hypotheses
+from .search import ObjectSearch, initial_translation, rotation_hypotheses, turned
+from .terms import TERMS, sum_of_squares
 
 
 def search_view(obs, max_px):
@@ -105,14 +107,21 @@ def shading_inputs(obs, options):
 
 
 def edge_inputs(obs, options):
-    """The edge term's inputs on this view of the image: the edges inside
-    the object mask, the region looked in, the distance to the nearest
-    edge and the cap, scaled from 256 px."""
-    from ..observe.maps import interior_edges, outside_distance
+    """The edge term's inputs on this view of the image: the lines inside
+    the object mask (Canny edges, or dark lines with ``edge_detector =
+    "dark_lines"``), the region looked in, the distance to the nearest
+    line and the cap, scaled from 256 px."""
+    from ..observe.maps import dark_lines, interior_edges, interior_region, outside_distance
 
     scale = max(obs.image.shape[:2]) / 256.0
-    edges, interior = interior_edges(obs.image, obs.masks["object"], obs.masks.get("human"),
-                                     max(1, round(options.edge_margin_px * scale)), options.edge_thresholds)
+    margin = max(1, round(options.edge_margin_px * scale))
+    if options.edge_detector == "dark_lines":
+        interior = interior_region(obs.masks["object"], obs.masks.get("human"), margin)
+        kernel = 2 * round(options.line_kernel_px * scale / 2 - 0.5) + 1  # odd
+        edges = dark_lines(obs.image, interior, kernel, options.line_contrast)
+    else:
+        edges, interior = interior_edges(obs.image, obs.masks["object"], obs.masks.get("human"), margin,
+                                         options.edge_thresholds)
     return {"interior_edges": edges, "edge_interior": interior, "edge_distance": outside_distance(edges),
             "edge_cap": options.edge_cap_px * scale}
 
@@ -257,7 +266,40 @@ def fit_object(t, obs, options, ph=None):
     if use_proxy:
         refined = proxy_rounds(search, refined, full, steps, obs, options)
     best_v, best_z = refined[0]
-    return _finish(search, best_v, best_z, options, t0, len(hyps), regression)
+    turn = None
+    if options.turn_check:
+        best_v, best_z, turn = turn_check(search, best_v, best_z, obs, options)
+    P, info, search = _finish(search, best_v, best_z, options, t0, len(hyps), regression)
+    if turn is not None:
+        info["turn"] = turn
+    return P, info, search
+
+
+def turn_check(search, loss, z, obs, options):
+    """The search's best ``(loss, z)`` against its twin turned half about the
+    up axis (:func:`~sqfit.fit.search.turned`, refined over every
+    parameter): the two have nearly the same silhouette, so the thin dark
+    lines inside the object mask (the gaps between its parts,
+    :func:`~sqfit.observe.maps.dark_lines`) decide.  The twin is kept when
+    its rendered seams explain those lines better by more than
+    ``turn_margin`` (the edge term's value on the lines) and its search
+    loss is at most ``turn_tolerance`` above the best's.  Returns ``(loss,
+    z, info)``; ``info`` has both seam scores and whether it turned."""
+    lines = NumericInputs(edge_inputs(obs, replace(options, edge_detector="dark_lines")))
+    if not lines.values["interior_edges"].any():
+        return loss, z, {"seams": None, "turned": False}
+    sp = search.space
+    full = sp.indices("rotation", "translation", "depth", "log_scale", "joints")
+    twin, twin_loss = search.optimise(turned(search, z), full, options.search_evals, sp.steps(options.search_steps))
+
+    def seams(v):
+        ctx = TermContext(options, search.t, None, None, search.pose(v))
+        return float(sum_of_squares(TERMS["search_edges"](ctx, lines)))
+
+    scores = [seams(z), seams(twin)]
+    keep = scores[0] - scores[1] > options.turn_margin and twin_loss <= loss + options.turn_tolerance
+    info = {"seams": scores, "turned": bool(keep)}
+    return (twin_loss, twin, info) if keep else (loss, z, info)
 
 
 def _finish(search, loss, z, options, t0, n_hypotheses, regression):

@@ -108,6 +108,9 @@ class FitOptions:
     search_steps: tuple = (("rotation", 0.15), ("translation", 0.03), ("depth", 0.1), ("log_scale", 0.1),
                            ("joints", 0.3))
     search_xtol_rel: float = 1e-4  # NLopt's relative parameter tolerance
+    turn_check: bool = False  # the search's best meets its twin turned half about the up axis, judged by the
+    turn_margin: float = 0.1  # ... dark lines inside the mask: kept if its seams explain them better by this ...
+    turn_tolerance: float = 0.05  # ... and its search loss is at most this above the best's
     search_max_px: int = 256  # the search sees the image at most this large (its terms are area fractions)
     # bounds
     depth_range: tuple = (0.3, 50.0)  # metres: the search's depth bounds; a root outside them has diverged
@@ -142,7 +145,10 @@ class FitOptions:
     contour_margin_px: int = 3  # contour points this near the other model's mask are left out (maybe occluded)
     edge_cap_px: float = 8.0  # the edge term's distances are capped at this, at 256 px
     edge_margin_px: int = 3  # the edge term looks this far inside the object mask and away from the human's
+    edge_detector: str = "canny"  # the edge term's image lines: "canny" (edges) or "dark_lines" (thin dark gaps)
     edge_thresholds: tuple = (20, 50)  # Canny's low and high thresholds for the edge term (each colour channel)
+    line_kernel_px: int = 5  # dark lines: the closing's disc, pixels at 256 px (odd) ...
+    line_contrast: float = 0.15  # ... and how much darker than the closing a line pixel is (of its brightness)
     shading_step: int = 2  # the shading term renders faces on a grid this many pixels coarser (at 256 px)
     shading_margin_px: int = 2  # ... and leaves out object pixels this near the human mask (at 256 px)
     proxy_erode_px: int = 3  # the IUV proxy's seeds: each part's expected region eroded by this
@@ -155,6 +161,8 @@ class FitOptions:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.edge_detector not in ("canny", "dark_lines"):
+            raise ValueError(f"edge_detector must be 'canny' or 'dark_lines', got {self.edge_detector!r}")
         if self.reach_hands not in ("nearer", "each"):
             raise ValueError(f"reach_hands must be 'nearer' or 'each', got {self.reach_hands!r}")
         if not self.postures:

@@ -278,3 +278,16 @@ def initial_translation(search, R, z=None):
     lab = search.render(v)
     a_ref = max(np.count_nonzero(lab), 1)
     return ray * (z_ref * math.sqrt(a_ref / max(area, 1)))
+
+
+def turned(search, z):
+    """The search vector ``z`` turned half about the template's up axis
+    through its parts' centre: the pose that shows the other side with
+    nearly the same silhouette."""
+    R = matrix_from_axis_angle(z[:3])
+    centre = np.mean([np.asarray(p[2], float) for p in search.pose(z).raw.values()], axis=0)
+    up = np.asarray(search.t.up, float)
+    Rt = R @ matrix_from_axis_angle(np.pi * up / np.linalg.norm(up))
+    out = np.array(z, float)
+    out[:3], out[3:6] = axis_angle_from_matrix(Rt), centre + Rt @ (R.T @ (out[3:6] - centre))
+    return out

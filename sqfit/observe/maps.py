@@ -74,26 +74,57 @@ def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
     return watershed(edges, markers, mask=m).astype(np.int32)
 
 
-def interior_edges(image, object_mask, human_mask, margin_px, thresholds):
-    """The image's edges inside the object mask: Canny edges of each colour
-    channel of the lightly smoothed image at ``thresholds`` (low, high),
-    kept only where the object mask reaches ``margin_px`` pixels around and
-    the human mask (may be None) does not come within ``margin_px`` (there
-    an edge may be the outline or the person's).  These are the seams between parts, and the creases, that
-    the object itself shows.  Returns ``(edges, interior)``, both (H, W)
-    bool: the edges, and the region they were looked for in."""
+def interior_region(object_mask, human_mask, margin_px):
+    """Where the object shows its own interior: the object mask eroded by
+    ``margin_px`` and away (``margin_px``) from the human mask (may be
+    None); near either outline an edge may be the outline's or the
+    person's.  (H, W) bool."""
     import cv2
 
     k = np.ones((2 * margin_px + 1,) * 2, np.uint8)
     interior = cv2.erode(np.asarray(object_mask, np.uint8), k).astype(bool)
     if human_mask is not None:
         interior &= ~cv2.dilate(np.asarray(human_mask, np.uint8), k).astype(bool)
+    return interior
+
+
+def interior_edges(image, object_mask, human_mask, margin_px, thresholds):
+    """The image's edges inside the object mask: Canny edges of each colour
+    channel of the lightly smoothed image at ``thresholds`` (low, high), in
+    the :func:`interior_region`.  These are the seams between parts, and
+    the creases, that the object itself shows.  Returns ``(edges,
+    interior)``, both (H, W) bool: the edges, and the region they were
+    looked for in."""
+    import cv2
+
+    interior = interior_region(object_mask, human_mask, margin_px)
     blurred = cv2.GaussianBlur(np.asarray(image, np.uint8), (3, 3), 0.8)
     edges = np.zeros(interior.shape, bool)
     for c in range(blurred.shape[2]):  # a seam between parts of one grey can still differ in colour
         edges |= cv2.Canny(np.ascontiguousarray(blurred[:, :, c]), *thresholds).astype(bool)
     edges &= interior
     return edges, interior
+
+
+def dark_lines(image, interior, kernel_px, contrast):
+    """Thin dark lines of the image inside ``interior``: the pixels whose
+    grey is below the grey of its morphological closing (a disc of
+    ``kernel_px`` pixels) by more than ``contrast`` times the closing (a
+    black-hat, relative to the local brightness).  A gap between two parts
+    (a door and its body, a lid and its base) is such a line; a crease
+    between two faces of one part is a step of brightness, which the
+    closing keeps, so it is not.  (H, W) bool.
+
+    >>> im = np.full((9, 9, 3), 200, np.uint8); im[:, 4] = 100; im[:, 6:] = 50
+    >>> sorted(set(np.nonzero(dark_lines(im, np.ones((9, 9), bool), 5, 0.15))[1].tolist()))
+    [4]
+    """
+    import cv2
+
+    grey = np.asarray(image, np.float32).mean(axis=2)
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (kernel_px, kernel_px))
+    closed = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, disc, borderType=cv2.BORDER_REPLICATE)
+    return (closed - grey > contrast * np.maximum(closed, 1.0)) & np.asarray(interior, bool)
 
 
 def part_seams(labels):
