@@ -1,6 +1,6 @@
 """Part-state evidence measured alone, at the true pose, and the search's gap.
 
-    python benchmarks/part_evidence.py terms DATASET
+    python benchmarks/part_evidence.py terms DATASET [--option NAME=VALUE ...]
     python benchmarks/part_evidence.py from-truth DATASET RESULTS
 
 ``terms``: for every moving part of every scene of a ``sqfit synth``
@@ -31,6 +31,7 @@ import sqfit
 from sqfit.datasets import load
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
+from sqfit.cli.main import _parse_pairs
 from sqfit.fit.object import make_search, search_view
 
 EDGE_WEIGHTS = (0.03, 0.1, 1.0)
@@ -74,9 +75,9 @@ def _sweep(search, t, z, k, leaf):
     return out
 
 
-def terms(dataset):
+def terms(dataset, overrides=None):
     # the edge term is switched on so that the search computes it; the sweep weighs it itself
-    opts = FitOptions().with_overrides(search_edges=1.0)
+    opts = FitOptions().with_overrides(**{**(overrides or {}), "search_edges": 1.0})
     ds = load(dataset, "test")
     rows = []
     for i in range(len(ds)):
@@ -123,12 +124,14 @@ def main():
     sub = ap.add_subparsers(dest="what", required=True)
     a = sub.add_parser("terms")
     a.add_argument("dataset")
+    a.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                   help="a fit option, repeatable (edge_detector=dark_lines: the edge term on dark lines)")
     b = sub.add_parser("from-truth")
     b.add_argument("dataset")
     b.add_argument("results")
     args = ap.parse_args()
     if args.what == "terms":
-        terms(args.dataset)
+        terms(args.dataset, _parse_pairs(args.option, ap, "--option"))
     else:
         from_truth(args.dataset, args.results)
 

@@ -524,7 +524,8 @@ def test_the_turn_check_turns_a_flipped_washing_machine_back():
 
     s = make_scene("washing_machine", 5, 77, 160)
     assert s.gt["scene"]["interaction"] == "apart"
-    t, o = sqfit.load_template("washing_machine"), FitOptions()
+    # the search on the silhouette alone: the lines are the check's evidence
+    t, o = sqfit.load_template("washing_machine"), FitOptions(turn_check=True).with_overrides(search_edges=0.0)
     obs = search_view(check_inputs(s.image, s.masks, s.category, None, s.camera), o.search_max_px)
     search = make_search(t, obs, o, None)
     sp = search.space

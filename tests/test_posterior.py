@@ -58,13 +58,15 @@ def test_bridge_evidence_of_a_gaussian_is_its_integral():
     assert logz == pytest.approx(math.log(2 * math.pi), abs=0.1)
 
 
-def _scene(category, states):
+def _scene(category, states, gaps=False):
     """An object alone before a plain wall, its leaves at ``states``
     (radians), seen from the front, 12 degrees above (its mask rendered by
-    sqfit's fast renderer)."""
+    sqfit's fast renderer), in one flat colour, or with ``gaps`` with the
+    gaps between its parts drawn darker (0.55 of the colour)."""
     from sqfit.geometry.placement import yaw
     from sqfit.geometry.rotations import axis_angle_from_matrix
-    from sqfit.render.fast import render_masks
+    from sqfit.observe.maps import part_seams
+    from sqfit.render.fast import render_labels, render_masks
 
     cam = Camera.default(128, 128)
     t = sqfit.load_template(category)
@@ -80,14 +82,39 @@ def _scene(category, states):
     mask = render_masks({"object": t.pose(P)}, cam)["object"]
     image = np.full((128, 128, 3), 180, np.uint8)
     image[mask] = (90, 110, 160)
+    if gaps:
+        image[part_seams(render_labels({"object": t.pose(P)}, cam))] = (50, 60, 88)
     return image, mask, cam
 
 
 @pytest.fixture(scope="module")
 def symmetric():
+    """The washing machine's silhouette alone: the edge term is off, since
+    the flat image shows no gap around its door, and that is evidence
+    (test_the_doors_gap_tells_the_front)."""
     image, mask, cam = _scene("washing_machine", [0.0])
-    r = sqfit.fit(image, {"object": mask}, "washing_machine", camera=cam)
+    r = sqfit.fit(image, {"object": mask}, "washing_machine", camera=cam, search_edges=0.0)
     return r, sqfit.sample(r, nsteps=120, rng=4)
+
+
+def test_the_doors_gap_tells_the_front():
+    """The same closed washing machine, its silhouette alike from the front
+    and the back: with the gap around its door drawn dark the fit faces
+    the camera as the truth does (its front, +z, toward the camera); in
+    one flat colour, a front would show a gap the image does not have, and
+    the fit turns its back."""
+    def facing(image, mask, cam):
+        r = sqfit.fit(image, {"object": mask}, "washing_machine", camera=cam)
+        assert r.success, r.message
+        return r.to_dict()["object"]["rotation"]
+
+    from sqfit.geometry.rotations import matrix_from_quaternion
+
+    fronts = {}
+    for gaps in (True, False):
+        q = facing(*_scene("washing_machine", [0.0], gaps=gaps))
+        fronts[gaps] = (matrix_from_quaternion(q) @ np.array([0.0, 0.0, 1.0]))[2]  # < 0: toward the camera
+    assert fronts[True] < -0.5 < 0.5 < fronts[False]
 
 
 def test_symmetric_scene_is_a_coin_flip(symmetric):

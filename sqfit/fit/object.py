@@ -110,8 +110,9 @@ def edge_inputs(obs, options):
     """The edge term's inputs on this view of the image: the lines inside
     the object mask (Canny edges, or dark lines with ``edge_detector =
     "dark_lines"``), the region looked in, the distance to the nearest
-    line and the cap, scaled from 256 px."""
-    from ..observe.maps import dark_lines, interior_edges, interior_region, outside_distance
+    line and the cap, scaled from 256 px; the maps are cropped to the
+    region's bounding box (``edge_box``), where the term renders its seams."""
+    from ..observe.maps import bounding_slices, dark_lines, interior_edges, interior_region, outside_distance
 
     scale = max(obs.image.shape[:2]) / 256.0
     margin = max(1, round(options.edge_margin_px * scale))
@@ -122,8 +123,9 @@ def edge_inputs(obs, options):
     else:
         edges, interior = interior_edges(obs.image, obs.masks["object"], obs.masks.get("human"), margin,
                                          options.edge_thresholds)
-    return {"interior_edges": edges, "edge_interior": interior, "edge_distance": outside_distance(edges),
-            "edge_cap": options.edge_cap_px * scale}
+    box = bounding_slices(interior, pad=1)  # the term looks only here (seams' neighbours included)
+    return {"interior_edges": edges[box], "edge_interior": interior[box], "edge_box": box,
+            "edge_distance": outside_distance(edges[box]), "edge_cap": options.edge_cap_px * scale}
 
 
 def hypotheses(search, options, regression=None):

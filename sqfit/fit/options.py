@@ -35,7 +35,7 @@ class Weights:
     search_front: float = 0.2  # the object's front against the category's direction from the person
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
-    search_edges: float = 0.0  # rendered part seams against the image's edges inside the object mask, both ways
+    search_edges: float = 0.3  # rendered part seams against the image's lines inside the object mask, both ways
     search_shading: float = 0.0  # the image's colours in the mask left unexplained by the pose's box faces
     # (off: at the true pose it places the part states worse than the masks alone; docs/results.md)
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
@@ -145,7 +145,7 @@ class FitOptions:
     contour_margin_px: int = 3  # contour points this near the other model's mask are left out (maybe occluded)
     edge_cap_px: float = 8.0  # the edge term's distances are capped at this, at 256 px
     edge_margin_px: int = 3  # the edge term looks this far inside the object mask and away from the human's
-    edge_detector: str = "canny"  # the edge term's image lines: "canny" (edges) or "dark_lines" (thin dark gaps)
+    edge_detector: str = "dark_lines"  # the edge term's image lines: "dark_lines" (thin dark gaps) or "canny"
     edge_thresholds: tuple = (20, 50)  # Canny's low and high thresholds for the edge term (each colour channel)
     line_kernel_px: int = 5  # dark lines: the closing's disc, pixels at 256 px (odd) ...
     line_contrast: float = 0.15  # ... and how much darker than the closing a line pixel is (of its brightness)

@@ -74,6 +74,22 @@ def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
     return watershed(edges, markers, mask=m).astype(np.int32)
 
 
+def bounding_slices(mask, pad=0):
+    """``(rows, cols)`` slices of the bounding box of ``mask``'s pixels grown
+    by ``pad`` and clipped to the image (the first pixel for an empty mask).
+
+    >>> m = np.zeros((5, 6), bool); m[1:3, 2] = True
+    >>> bounding_slices(m, pad=1)
+    (slice(0, 4, None), slice(1, 4, None))
+    """
+    m = np.asarray(mask, bool)
+    if not m.any():
+        return slice(0, 1), slice(0, 1)
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    return (slice(max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, m.shape[0])),
+            slice(max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, m.shape[1])))
+
+
 def interior_region(object_mask, human_mask, margin_px):
     """Where the object shows its own interior: the object mask eroded by
     ``margin_px`` and away (``margin_px``) from the human mask (may be

@@ -136,16 +136,23 @@ def search_parts(ctx, inputs):
 @register("search_edges", numeric=True)
 def search_edges(ctx, inputs):
     """The rendered seams between parts against the image's edges inside
-    the object mask (:func:`~sqfit.observe.maps.interior_edges`), both
+    the object mask (:func:`~sqfit.observe.maps.interior_edges`, or its
+    dark lines; all cropped to the input ``edge_box``), both
     ways: the seams' mean distance to an edge, and the edges' mean distance
     to a seam, each capped at ``edge_cap`` pixels and divided by it.  A
     model that shows a seam where the image shows none pays, and so does
-    one that hides a seam the image shows."""
+    one that hides a seam the image shows: with edges in the image and no
+    seam inside, both halves are at their cap (a pose turned to show no
+    seam is not the cheapest way to explain the image's lines)."""
     interior, edges = inputs.array("edge_interior"), inputs.array("interior_edges")
     cap = inputs.array("edge_cap")
-    seams = part_seams(ctx.object.labels) & interior
+    seams = part_seams(ctx.object.labels[inputs.array("edge_box")]) & interior
+    if not edges.any():
+        return [math.sqrt(capped_mean_distance(seams, inputs.array("edge_distance"), cap)), 0.0]
+    if not seams.any():
+        return [1.0, 1.0]
     to_edge = capped_mean_distance(seams, inputs.array("edge_distance"), cap)
-    to_seam = capped_mean_distance(edges, outside_distance(seams), cap) if edges.any() else 0.0
+    to_seam = capped_mean_distance(edges, outside_distance(seams), cap)
     return [math.sqrt(to_edge), math.sqrt(to_seam)]
 
 
