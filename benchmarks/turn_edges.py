@@ -3,15 +3,19 @@ half about its up axis?  For each scene, the object's true pose and its
 turned twin (about the centre of its parts, then refined over every
 parameter on the search's image loss) are scored by the search's image
 loss and by the edge term (``search_edges``: rendered part seams against
-the image's edges inside the mask).  One JSON line per scene; ``--summary``
-gives how often each prefers the truth.
+the image's lines inside the mask: dark lines, or Canny edges with
+``--option edge_detector=canny``).  One JSON line per scene (every test
+scene without IDs); ``--summary`` gives how often each prefers the truth.
+``--option NAME=VALUE`` sets fit options (``search_edges=0``: the twin
+refined on the silhouette alone, as the fit did before the lines).
 
-    python benchmarks/turn_edges.py DATASET OUT.jsonl ID [ID ...]
+    python benchmarks/turn_edges.py DATASET OUT.jsonl [ID ...] [--option NAME=VALUE ...]
     python benchmarks/turn_edges.py --summary OUT.jsonl
 """
 
+import argparse
 import json
-import sys
+import os
 
 import numpy as np
 
@@ -31,8 +35,7 @@ def scores(search, z, options):
     return sum_of_squares(TERMS["search_edges"](ctx, search.inputs)), search.image_loss(z)
 
 
-def measure(dataset, out, ids):
-    options = FitOptions()
+def measure(dataset, out, ids, options):
     with open(out, "a") as f:
         for sid in ids:
             s = read_sample(f"{dataset}/samples/{sid}", sid)
@@ -57,13 +60,31 @@ def summary(path):
     rows = [json.loads(line) for line in open(path)]
     e, s = np.array([r["edges"] for r in rows]), np.array([r["image_loss"] for r in rows])
     tie = np.abs(s[:, 0] - s[:, 1]) < 0.05
-    print(f"{len(rows)} scenes: the edges prefer the truth in {np.mean(e[:, 0] < e[:, 1]):.2f}, the image loss in "
+    differ = np.abs(e[:, 0] - e[:, 1]) > 1e-9
+    print(f"{len(rows)} scenes: the edges prefer the truth in {np.mean(e[:, 0] < e[:, 1]):.2f} "
+          f"({np.mean(e[differ, 0] < e[differ, 1]):.2f} of the {differ.sum()} where they differ), the image loss in "
           f"{np.mean(s[:, 0] < s[:, 1]):.2f}; where the image loss is within 0.05 ({tie.sum()} scenes), the edges "
-          f"in {np.mean(e[tie, 0] < e[tie, 1]):.2f}")
+          f"in {np.mean(e[tie, 0] < e[tie, 1]):.2f}; where it prefers the twin ({(s[:, 0] > s[:, 1]).sum()}), "
+          f"in {np.mean(e[s[:, 0] > s[:, 1], 0] < e[s[:, 0] > s[:, 1], 1]):.2f}")
+
+
+def main(argv=None):
+    from sqfit.cli.main import _parse_pairs
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--summary", metavar="OUT.jsonl", help="summarise a finished run")
+    ap.add_argument("dataset", nargs="?")
+    ap.add_argument("out", nargs="?")
+    ap.add_argument("ids", nargs="*")
+    ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="a fit option, repeatable")
+    args = ap.parse_args(argv)
+    if args.summary:
+        return summary(args.summary)
+    if not args.out:
+        ap.error("give DATASET and OUT.jsonl, or --summary OUT.jsonl")
+    options = FitOptions().with_overrides(**_parse_pairs(args.option, ap, "--option"))
+    measure(args.dataset, args.out, args.ids or sorted(os.listdir(f"{args.dataset}/samples")), options)
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "--summary":
-        summary(sys.argv[2])
-    else:
-        measure(sys.argv[1], sys.argv[2], sys.argv[3:])
+    main()
