@@ -37,7 +37,7 @@ class Weights:
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
     search_edges: float = 0.3  # rendered part seams against the image's lines inside the object mask, both ways
     search_shading: float = 0.0  # the image's colours in the mask left unexplained by the pose's box faces
-    # (off: at the true pose it places the part states worse than the masks alone; docs/results.md)
+    # (off: more flips on one of the two development seeds; docs/fitting.md)
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
     search_handle: float = 0.0  # handle categories: a detected wrist on a moving part's projected handle (off:
     # on the development scenes it did not improve part states; docs/results.md)
