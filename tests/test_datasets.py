@@ -24,6 +24,33 @@ def small_dataset(tmp_path_factory):
     return out
 
 
+def test_objects_nobody_holds_lie_flat_on_the_floor():
+    """A hand-held category's object in a scene apart from the person lies
+    on the floor on its broadest face: its lowest surface point at the
+    floor (y = 0 of the world, the standing person's soles), nothing below
+    it, and its root's thinnest axis vertical."""
+    from sqfit.evaluation.metrics import sample_model
+    from sqfit.fit.scene import floor_from_human
+    from sqfit.geometry.rotations import matrix_from_quaternion
+
+    h, seen = sqfit.load_template("human"), set()
+    for c, indices in (("big_scissors", (2, 8, 15)), ("book", (16,)), ("pizza_box", (3, 8, 9))):
+        t = sqfit.load_template(c)
+        for s in (make_scene(c, i, 2474, size=64) for i in indices):
+            if s.gt["scene"]["interaction"] != "apart" or s.gt["scene"]["posture"] != "standing":
+                continue
+            P = h.parameters()
+            for k, v in s.gt["human"]["parameters"].items():
+                P.set(k, v)
+            p0, up = floor_from_human(P)
+            height = (sample_model(s.gt["object"]["primitives"], 4000, 0)[0] - p0) @ up
+            assert -0.01 < height.min() < 0.01, (c, height.min())
+            R = matrix_from_quaternion(s.gt["object"]["rotation"]) @ t.root.matrix
+            assert abs(R[:, int(np.argmin(t.root.size))] @ up) > 0.95  # the sizes' jitter keeps the thinnest axis
+            seen.add(c)
+    assert seen == {"big_scissors", "book", "pizza_box"}
+
+
 def test_scenes_are_deterministic_in_the_seed():
     a, b = make_scene("microwave", 3, 5, 64), make_scene("microwave", 3, 5, 64)
     assert np.array_equal(a.image, b.image) and np.array_equal(a.keypoints, b.keypoints)

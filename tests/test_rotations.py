@@ -7,6 +7,7 @@ from sqfit.geometry.rotations import (
     matrix_from_axis_angle,
     matrix_from_euler_xyz,
     matrix_from_quaternion,
+    matrix_turning,
     quaternion_from_matrix,
     quaternion_multiply,
     random_rotation,
@@ -49,3 +50,16 @@ def test_haar_density_makes_rotation_vectors_uniform_over_rotations(rng):
     assert np.average(angle, weights=w) == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.01)
     assert abs(np.mean(np.cos(angle)) + 0.5) > 0.1  # the flat density over vectors is not uniform
     assert np.isneginf(log_haar_density([2 * np.pi, 0.0, 0.0])) and log_haar_density(np.zeros(3)) == 0.0
+
+
+def test_matrix_turning_turns_one_direction_onto_another(rng):
+    """The rotation turns ``a`` onto ``b``, leaves ``a x b`` where it is, and
+    handles equal and opposite directions."""
+    for a, b in [rng.normal(size=(2, 3)) for _ in range(20)] + [((0, 2, 0), (0, 1, 0)), ((0, -1, 0), (0, 3, 0))]:
+        R = matrix_turning(a, b)
+        assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1)
+        assert np.allclose(R @ (np.asarray(a) / np.linalg.norm(a)), np.asarray(b) / np.linalg.norm(b))
+        n = np.cross(a, b)
+        if np.linalg.norm(n) > 1e-6:
+            assert np.allclose(R @ n, n)
+    assert np.allclose(matrix_turning((1, 0, 0), (1, 0, 0)), np.eye(3))

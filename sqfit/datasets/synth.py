@@ -20,7 +20,7 @@ import numpy as np
 
 from ..geometry import constants
 from ..geometry.camera import Camera, look_at
-from ..geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
+from ..geometry.rotations import matrix_from_axis_angle, matrix_turning, quaternion_from_matrix
 from ..templates.ik import reach, wrist_position
 from ..geometry.placement import set_root_pose, world_to_camera_pose, yaw as yaw_matrix
 from ..render import render
@@ -448,14 +448,27 @@ def _visible_fraction(points, camera):
     return float(ok.mean())
 
 
+def _rest_on_floor(obj, po, rng):
+    """Lay an object that nobody holds on the floor, on its broadest face:
+    the root part's thinnest axis (jittered size) up, a random yaw, and the
+    posed object lowered until its lowest surface point is on the floor
+    (y = 0), its moving parts at their states.  Returns ``po``."""
+    size = obj.root.size * np.array([po[f"{obj.root.name}.s{a}"].value for a in "xyz"])
+    thin = obj.root.matrix[:, int(np.argmin(size))]
+    R = yaw_matrix(rng.uniform(-math.pi, math.pi)) @ matrix_turning(thin, (0.0, 1.0, 0.0))
+    set_root_pose(po, R, (0.0, 0.0, 0.0))
+    po.set("ty", -float(_points(obj.pose(po))[:, 1].min()))
+    return po
+
+
 def _interaction(obj, po, rng, third, apart, seated_apart, seated_watch, kneel):
     """The person's pose for the scene's kind, its record and the furniture
     it uses (world frame); ``po`` may move (an object at rest on the
     floor).  ``third`` draws what the scenes before furniture did not."""
     kind = obj.interaction
     if apart and kind != "watch":
-        if obj.data.get("support_height") is None:  # not held: it rests on the floor
-            _place(po, rng.uniform(-math.pi, math.pi), (0.0, float(np.abs(obj.root.matrix @ obj.root.size)[1]), 0.0))
+        if obj.data.get("support_height") is None:  # not held: it lies on the floor
+            _rest_on_floor(obj, po, rng)
         return _apart_pose(obj.pose(po), obj, rng, seated=seated_apart)
     if kind == "hold":
         return (*_hold_pose(obj, po, rng), [])

@@ -8,6 +8,8 @@ are numpy only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .backend import TINY, ops_for
@@ -97,6 +99,21 @@ def matrix_from_axis_and_angle(axis, angle):
     import casadi
 
     return matrix_from_axis_angle(casadi.vertcat(*(float(a) * angle for a in axis)))
+
+
+def matrix_turning(a, b):
+    """The smallest rotation that turns the direction ``a`` onto ``b``
+    (3-vectors, any length; numpy): about ``a x b``, by the angle between
+    them, or half a turn about an axis normal to ``a`` when they are
+    opposite."""
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    axis, c = np.cross(a, b), float(np.clip(a @ b, -1.0, 1.0))
+    if np.linalg.norm(axis) < 1e-9:
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+    return matrix_from_axis_and_angle(axis, math.acos(c))
 
 
 def quaternion_from_matrix(R):
