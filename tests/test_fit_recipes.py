@@ -40,18 +40,20 @@ def test_a_term_switched_off_by_its_weight_leaves_the_stage():
     assert "floor" not in [u.term for u in recipes.active_terms(stage, lambda c: c != "stands_on_floor", Weights())]
 
 
-@pytest.mark.parametrize("category", ["refrigerator", "laptop"])
-def test_the_search_and_the_joint_stage_score_shared_terms_alike(category):
+@pytest.mark.parametrize("category, index", [("refrigerator", 1), ("laptop", 1), ("big_scissors", 2)])
+def test_the_search_and_the_joint_stage_score_shared_terms_alike(category, index):
     """At the same pose, every term the search and the joint stage share
-    (the scale prior, the floor, contact, reach and near) has one value,
-    since both evaluate the same registered function."""
-    s = make_scene(category, 1, 77, 128)
+    (the scale prior, the floor or the object above it, contact, reach and
+    near) has one value, since both evaluate the same registered function."""
+    s = make_scene(category, index, 77, 128)
     h, t = sqfit.load_template("human"), sqfit.load_template(category)
     H, P = h.parameters(), t.parameters()
     for k, v in s.gt["human"]["parameters"].items():
         H.set(k, v, clip=True)
     for k, v in s.gt["object"]["parameters"].items():
         P.set(k, v)
+    if category == "big_scissors":  # scissors lying on the floor, sunk into it: above_floor is not zero
+        P.set("ty", P["ty"].value + 0.3)
     for leaf in t.leaves:  # the search ties the leaves' size to the root's
         for a in ("sx", "sy", "sz"):
             P.set(f"{leaf.name}.{a}", P[f"{t.root.name}.{a}"].value)
@@ -68,10 +70,12 @@ def test_the_search_and_the_joint_stage_score_shared_terms_alike(category):
     joint_terms = prob.terms(np.r_[Qo.vector(), Qh.vector()])
     weight = {u.term: getattr(opts.weights, u.weight) for u in uses}
     shared = set(searched) & set(joint_terms) - {"search_silhouette", "search_coverage", "search_parts"}
-    expected = {"scale_prior", "floor", "contact", "reach"} if category == "refrigerator" else {"scale_prior", "near"}
+    expected = {"refrigerator": {"scale_prior", "floor", "contact", "reach"}, "laptop": {"scale_prior", "near"},
+                "big_scissors": {"scale_prior", "above_floor", "contact", "reach"}}[category]
     assert shared >= expected
     for k in shared:
         assert joint_terms[k] / weight[k] == pytest.approx(searched[k], rel=1e-9, abs=1e-12), k
+    assert category != "big_scissors" or searched["above_floor"] > 1e-3
 
 
 def _functions():

@@ -625,3 +625,49 @@ def test_contact_and_reach_allow_for_the_persons_depth_error():
     assert cost("contact", 8.0, contact_depth_share=0.0) == pytest.approx(cost("contact", 2.0, contact_depth_share=0.0))
     flat = cost("reach", 2.0, contact_depth_share=0.0)
     assert flat > 0 and cost("reach", 8.0, contact_depth_share=0.0) == pytest.approx(flat)
+
+
+def test_above_floor_term_alone_lifts_an_object_out_of_the_floor():
+    """Scissors lying on the floor beside a standing person: the term is
+    zero there and nearer along the same ray, positive when pushed 1.5
+    times as far along it (the same place in the image, under the floor),
+    the same in numpy and CasADi, and a solve on the term alone lifts them
+    back to within ``floor_margin_m`` of the floor."""
+    from sqfit.datasets.synth import make_scene
+    from sqfit.fit.scene import floor_from_human
+
+    s = make_scene("big_scissors", 8, 2474, 128)
+    assert s.gt["scene"]["interaction"] == "apart" and s.gt["scene"]["posture"] == "standing"
+    h, t = sqfit.load_template("human"), sqfit.load_template("big_scissors")
+    H, P = h.parameters(), t.parameters()
+    for M, k in ((H, "human"), (P, "object")):
+        for name, v in s.gt[k]["parameters"].items():
+            M.set(name, v)
+    p0, up = floor_from_human(H)
+    margin = FitOptions().floor_margin_m
+
+    def residuals(values):
+        samples = terms.primitive_samples(t.pose_values(values).raw, coarse=True)
+        return terms.below_floor_residuals(samples, list(up), list(p0), margin)
+
+    def at(k):
+        Q = P.copy()
+        for ax in "xyz":
+            Q.set(f"t{ax}", k * P[f"t{ax}"].value)
+        return Q
+
+    assert max(residuals(P.values())) == 0 and max(residuals(at(0.8).values())) == 0
+    far = at(1.5)
+    r = np.asarray(residuals(far.values()))
+    assert np.sum(r**2) > 0.05
+    x = ca.SX.sym("x", len(far.vector()))
+    fn = ca.Function("f", [x], [ca.vertcat(*residuals(far.values(x)))])
+    assert np.allclose(np.asarray(fn(far.vector())).ravel(), r)
+    xv, prob = solve_translation(t, far, lambda m, values: {"floor": (1.0, residuals(values))}, (0.0, 0.0, 0.0))
+    assert prob.terms(xv)["floor"] < 1e-8
+    Q = far.copy()
+    for ax, v in zip("xyz", xv):
+        Q.set(f"t{ax}", float(v))
+    low = min(float(np.min((np.column_stack(xyz) - p0) @ up))
+              for xyz in terms.primitive_samples(t.pose_values(Q.values()).raw, coarse=True))
+    assert -margin - 0.01 < low < -margin + 0.05

@@ -185,6 +185,7 @@ def conditions(obs, options, template, human_fitted, part_labels=None, regressio
         "handle_category": lambda: (template is not None and template.interaction in HANDLE_INTERACTIONS
                                     and bool(handle_leaves(template)) and not flags.rigid),
         "stands_on_floor": lambda: template is not None and stands_on_floor(template),
+        "off_floor": lambda: template is not None and not stands_on_floor(template),
         "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
         "joint_stage": lambda: options.joint_stage,
         "object_optimised": lambda: flags.optimise_object,

@@ -34,6 +34,7 @@ class Weights:
     search_scale_prior: float = 4.0  # (log scale)^2 toward the template's size
     search_front: float = 0.2  # the object's front against the category's direction from the person
     search_floor: float = 2.0  # floor-standing objects: root height above the person's floor, metres^2
+    search_above_floor: float = 2.0  # other objects: their depth below the person's floor, metres^2 (RMS)
     search_contact: float = 0.5  # contact categories: contact and reach; watched ones: near
     search_edges: float = 0.3  # rendered part seams against the image's lines inside the object mask, both ways
     search_shading: float = 0.0  # the image's colours in the mask left unexplained by the pose's box faces
@@ -54,6 +55,7 @@ class Weights:
     handle: float = 0.0  # the same in the joint stage (off, as search_handle; 2 was tried)
     reach: float = 50.0  # contact categories: reach; watched ones: near, per (0.2 m beyond the radius)^2
     floor: float = 20.0  # floor-standing objects: root height above the person's floor (moves with the root)
+    above_floor: float = 20.0  # other objects: their depth below the person's floor (moves with the root)
     level_camera: float = 300.0  # a level camera: image-x component of the up axes
     shared_up: float = 300.0  # floor-standing objects: the person's and the object's up axes agree
 
@@ -138,6 +140,7 @@ class FitOptions:
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_forearm: float = 0.146  # a missing wrist's elbow gap less this (of the height; 0: no elbows)
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
+    floor_margin_m: float = 0.1  # above_floor: an object may dip this far below the person's floor for free
     contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: contact's scale and reach widen by it
     handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)

@@ -113,6 +113,7 @@ CONDITIONS = {
     "handle_category": "the category's interaction opens a moving part by its handle (pull_handle, open_door, "
                        "squat) and a moving part has a handle point",
     "stands_on_floor": "the object stands on the person's floor (a support height, not carried)",
+    "off_floor": "the object does not stand on the person's floor (it is carried, or at rest anywhere)",
     "object_keypoints": "variant obj_kp, with 2D object points given",
     "joint_stage": "FitOptions.joint_stage",
     "object_mask": "an object mask was given",
@@ -159,6 +160,7 @@ STAGES = (
         Use("handle", "search_handle", when=("keypoints", "hoi", "handle_category")),
         Use("front", "search_front", when=("human", "hoi")),
         Use("floor", "search_floor", when=("human", "stands_on_floor")),
+        Use("above_floor", "search_above_floor", when=("human", "off_floor")),
         Use("contact", "search_contact", when=("human", "hoi", "contact_category")),
         Use("reach", "search_contact", when=("human", "hoi", "contact_category")),
         Use("near", "search_contact", when=("human", "hoi", "watch_category")),
@@ -173,6 +175,7 @@ STAGES = (
         Use("human_level", "level_camera", when=("human",)),
         Use("shared_up", "shared_up", when=("human", "stands_on_floor")),
         Use("floor", "floor", when=("human", "stands_on_floor")),
+        Use("above_floor", "above_floor", when=("human", "off_floor")),
         Use("keypoints", "keypoints", when=("human", "keypoints")),
         Use("hoi", "hoi", when=("human", "hoi")),
         Use("contact", "contact", when=("human", "hoi", "contact_category")),

@@ -11,6 +11,8 @@ least squares).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ...geometry import superquadric as sq
@@ -348,6 +350,22 @@ def floor_residuals(t_object, up_human, up_object, floor_point, expected_height)
     norm = ops.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + TINY)
     h = sum((t_object[k] - floor_point[k]) * n[k] for k in range(3)) / norm
     return [h - expected_height]
+
+
+def below_floor_residuals(samples, up, floor_point, margin):
+    """How far each surface sample lies below the floor, beyond ``margin``
+    (metres): ``max(0, -(p - floor_point) . up - margin)`` over the points
+    ``p`` of ``samples`` (one (x, y, z) set per primitive: arrays or CasADi),
+    the floor through ``floor_point`` with the normal ``up``; each over the
+    square root of the number of samples, so that the sum of squares is
+    their mean square.  Zero for an object on or above the floor."""
+    n = sum(len(flat([xs])) for xs, _, _ in samples)
+    res = []
+    for xs, ys, zs in samples:
+        ops = ops_for(xs, ys, zs, *up, *floor_point)
+        h = (xs - floor_point[0]) * up[0] + (ys - floor_point[1]) * up[1] + (zs - floor_point[2]) * up[2]
+        res += flat([ops.maximum(0.0, -h - margin) / math.sqrt(n)])
+    return res
 
 
 def object_part_centres(template, values):

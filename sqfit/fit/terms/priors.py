@@ -77,6 +77,15 @@ def floor(ctx, inputs):
     return f.floor_residuals(ctx.object.t, ctx.human.up, ctx.object.up, ctx.human.floor_point(inputs), expected)
 
 
+@register("above_floor")
+def above_floor(ctx, inputs):
+    """An object that does not stand on the person's floor (carried, or at
+    rest anywhere) goes no lower than that floor: the depth of its surface
+    samples below it, beyond ``floor_margin_m`` (metres, root mean square)."""
+    return f.below_floor_residuals(ctx.object.coarse_samples, ctx.human.up, ctx.human.floor_point(inputs),
+                                   ctx.options.floor_margin_m)
+
+
 @register("front", numeric=True)
 def front(ctx, inputs):
     """The object's front (its +z axis) seen from the person against the
