@@ -51,6 +51,25 @@ def test_objects_nobody_holds_lie_flat_on_the_floor():
     assert seen == {"big_scissors", "book", "pizza_box"}
 
 
+def test_seated_people_have_their_feet_on_the_floor():
+    """A person seated on a chair (apart from the object, or watching a
+    laptop) rests both soles on the floor that the chair stands on: the
+    chair's lowest point is level with the lowest point of the feet."""
+    from sqfit.evaluation.metrics import sample_model
+    from sqfit.fit.scene import floor_from_human
+
+    h = sqfit.load_template("human")
+    for c, i in (("door", 7), ("big_scissors", 0)):
+        s = make_scene(c, i, 2474, size=64)
+        assert s.gt["scene"]["posture"] == "seated" and s.gt["furniture"]
+        P = h.parameters()
+        for k, v in s.gt["human"]["parameters"].items():
+            P.set(k, v)
+        p0, up = floor_from_human(P)
+        chair = (sample_model(s.gt["furniture"], 4000, 0)[0] - p0) @ up
+        assert abs(chair.min()) < 0.01, (c, chair.min())
+
+
 def test_scenes_are_deterministic_in_the_seed():
     a, b = make_scene("microwave", 3, 5, 64), make_scene("microwave", 3, 5, 64)
     assert np.array_equal(a.image, b.image) and np.array_equal(a.keypoints, b.keypoints)

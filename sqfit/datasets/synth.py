@@ -137,12 +137,11 @@ def _seated_legs(P, rng):
         _set(P, f"{side}_shin.rx", 90, 8, rng)
 
 
-def _seat(h, P, height):
-    """Move the person up or down so that the seat of the pelvis and thighs
-    rests at ``height`` above the floor."""
-    low = _points(h.pose(P), {"pelvis", "left_thigh", "right_thigh"})[:, 1].min()
-    P.set("ty", P["ty"].value + height - low)
-    return P
+def _seat(h, P):
+    """Put a seated person's feet on the floor; returns the height of the
+    seat that the pelvis and thighs then rest on (the chair's)."""
+    _to_floor(h, P)
+    return float(_points(h.pose(P), {"pelvis", "left_thigh", "right_thigh"})[:, 1].min())
 
 
 # --------------------------------------------------------------------------
@@ -239,7 +238,7 @@ def _seated_watch_pose(obj_posed, obj, rng):
     d = half_d + rng.uniform(0.2, 0.35)
     pos = c + d * front + np.cross([0, 1, 0], front) * rng.uniform(-0.15, 0.15)
     yaw = _yaw_facing(-front)
-    seat = rng.uniform(0.42, 0.5)
+    rng.uniform(0.42, 0.5)  # the seat's height once; drawn still, so that the scene's later draws stay as they were
     P = _base_human(rng)
     _seated_legs(P, rng)
     for side, sign in (("left", -1), ("right", 1)):
@@ -248,7 +247,7 @@ def _seated_watch_pose(obj_posed, obj, rng):
         _set(P, f"{side}_forearm.ry", sign * rng.uniform(50, 80))
     _set(P, "neck.rx", rng.uniform(5, 25))
     _place(P, yaw + rng.normal(0, 6 * RAD), (pos[0], 1.0, pos[2]))
-    _seat(h, P, seat)
+    seat = _seat(h, P)
     chair_at = np.array([P["tx"].value, P["tz"].value]) - 0.08 * front[[0, 2]]
     return P, {"interaction": "watch", "posture": "seated"}, tab + furniture.chair(chair_at, yaw, seat)
 
@@ -378,10 +377,10 @@ def _apart_pose(obj_posed, obj, rng, seated=False):
         _set(P, "right_shin.rx", rng.uniform(5, 25))
     if kind == "seated":
         yaw = rng.uniform(-math.pi, math.pi)
-        seat = rng.uniform(0.42, 0.55)
+        rng.uniform(0.42, 0.55)  # the seat's height once (see _seated_watch_pose)
         _seated_legs(P, rng)
         _place(P, yaw, (pos[0], 1.0, pos[2]))
-        _seat(h, P, seat)
+        seat = _seat(h, P)
         facing = np.array([math.sin(yaw), math.cos(yaw)])
         return P, {"interaction": "apart", "apart": kind, "posture": "seated"}, furniture.chair(
             np.array([pos[0], pos[2]]) + 0.08 * facing, yaw, seat)
