@@ -6,8 +6,11 @@ For each results folder of ``sqfit batch`` on a dataset of ``sqfit synth``:
 per ground-truth posture (``gt["scene"]["posture"]``: standing, squatting,
 seated, kneeling), the number of fitted scenes, the median human Chamfer
 in the camera frame and after alignment (cm, ``sqfit eval``'s metrics), its
-ratio to the standing people's, and how often each pose-prior posture was
-kept (``stages["human"]["posture"]``).  With two folders or more, also the
+ratio to the standing people's, the angle between the fitted and the true
+root's up axis (the pelvis's, which the generator keeps upright: the
+fitted person's floor tilts by it), its median and the share of fits 30
+degrees or more off, and how often each pose-prior posture was kept
+(``stages["human"]["posture"]``).  With two folders or more, also the
 scenes whose kept posture differs between the first two.
 """
 
@@ -20,6 +23,13 @@ import numpy as np
 
 import sqfit
 from sqfit.evaluation.metrics import aligned_chamfer_cm, chamfer_cm, height_scale
+from sqfit.geometry.rotations import matrix_from_axis_angle
+
+
+def up_error_deg(fitted, truth):
+    """Degrees between the root's up axes of two human parameter dicts."""
+    up = [matrix_from_axis_angle([p[f"rot_{a}"] for a in "xyz"])[:, 1] for p in (fitted, truth)]
+    return float(np.degrees(np.arccos(np.clip(up[0] @ up[1], -1.0, 1.0))))
 
 
 def _rows(ds, folder):
@@ -36,7 +46,8 @@ def _rows(ds, folder):
         scale = height_scale(s.gt)
         al = aligned_chamfer_cm({"human": ph}, {"human": gh}, scale)["human"]
         rows.append((s.gt["scene"].get("posture", "standing"), chamfer_cm(ph, gh, scale), al,
-                     r["stages"]["human"].get("posture", "standing")))
+                     r["stages"]["human"].get("posture", "standing"),
+                     up_error_deg(r["human"]["parameters"], s.gt["human"]["parameters"])))
     return rows
 
 
@@ -53,15 +64,18 @@ def main(argv=None):
             by[r[0]].append(r)
         base = np.median([r[1] for r in by.get("standing", [])]) if by.get("standing") else float("nan")
         print(f"\n{folder}: {len(rows)} fitted scenes\n")
-        print("| posture (truth) | n | human CD median | aligned median | x standing | postures kept |")
-        print("|---|---|---|---|---|---|")
+        print("| posture (truth) | n | human CD median | aligned median | x standing | up axis error median (deg) "
+              "| 30 deg or more | postures kept |")
+        print("|---|---|---|---|---|---|---|---|")
         for name in ("standing", "squatting", "seated", "kneeling"):
             rs = by.get(name, [])
             if not rs:
                 continue
             cd, al = np.median([r[1] for r in rs]), np.median([r[2] for r in rs])
+            up = np.array([r[4] for r in rs])
             kept = ", ".join(f"{k} {v}" for k, v in collections.Counter(r[3] for r in rs).most_common())
-            print(f"| {name} | {len(rs)} | {cd:.1f} | {al:.1f} | {cd / base:.2f} | {kept} |")
+            print(f"| {name} | {len(rs)} | {cd:.1f} | {al:.1f} | {cd / base:.2f} | {np.median(up):.1f} "
+                  f"| {np.mean(up >= 30):.2f} | {kept} |")
     if len(args.results) >= 2:
         _changes(ds, *args.results[:2])
 

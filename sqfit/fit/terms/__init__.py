@@ -22,19 +22,19 @@ interaction terms in :mod:`~sqfit.fit.terms.interaction`, priors in
 :mod:`~sqfit.fit.terms.priors`.
 """
 
-from .formulas import (COARSE_ETA, COARSE_OMEGA, SAMPLE_ETA, SAMPLE_OMEGA, below_floor_residuals,
-                       contact_distance, contact_distances,
-                       contact_residuals, coverage_residuals, floor_residuals, hoi_residuals, human_keypoints_3d,
-                       interpenetration_residuals, keypoint_residuals, level_residuals, object_part_centres,
-                       outside_residual, penetration_depth, pose_prior_residuals, primitive_samples,
-                       reach_residuals, sample_projections, scale_prior_residuals, shared_up_residuals,
-                       silhouette_residuals, soft_coverage)
+from .formulas import (COARSE_ETA, COARSE_OMEGA, SAMPLE_ETA, SAMPLE_OMEGA, below_floor_residuals, contact_distance,
+                       contact_distances, contact_residuals, coverage_residuals, floor_residuals, hoi_residuals,
+                       human_keypoints_3d, interpenetration_residuals, keypoint_residuals, level_residuals,
+                       object_part_centres, outside_residual, penetration_depth, pose_prior_residuals,
+                       primitive_samples, reach_residuals, sample_projections, scale_prior_residuals,
+                       shared_up_residuals, silhouette_residuals, soft_coverage)
 from .registry import TERMS, Term, register, sum_of_squares
 from . import image, interaction, priors  # noqa: F401  (they register their terms)
 
-__all__ = ["TERMS", "Term", "register", "sum_of_squares", "COARSE_ETA", "COARSE_OMEGA", "SAMPLE_ETA",
-           "SAMPLE_OMEGA", "below_floor_residuals", "contact_distance", "contact_distances", "contact_residuals", "coverage_residuals",
-           "floor_residuals", "hoi_residuals", "human_keypoints_3d", "interpenetration_residuals",
-           "keypoint_residuals", "level_residuals", "object_part_centres", "outside_residual", "penetration_depth",
-           "pose_prior_residuals", "primitive_samples", "reach_residuals", "sample_projections",
-           "scale_prior_residuals", "shared_up_residuals", "silhouette_residuals", "soft_coverage"]
+__all__ = ["TERMS", "Term", "register", "sum_of_squares", "COARSE_ETA", "COARSE_OMEGA", "SAMPLE_ETA", "SAMPLE_OMEGA",
+           "below_floor_residuals", "contact_distance", "contact_distances", "contact_residuals",
+           "coverage_residuals", "floor_residuals", "hoi_residuals", "human_keypoints_3d",
+           "interpenetration_residuals", "keypoint_residuals", "level_residuals", "object_part_centres",
+           "outside_residual", "penetration_depth", "pose_prior_residuals", "primitive_samples", "reach_residuals",
+           "sample_projections", "scale_prior_residuals", "shared_up_residuals", "silhouette_residuals",
+           "soft_coverage"]
