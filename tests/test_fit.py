@@ -123,16 +123,15 @@ def clean_fits():
 def test_clean_fits_recover_the_ground_truth(clean_fits):
     """On clean observations (GT masks, exact keypoints) the body is recovered
     to a few cm in every scene.  The object is recovered (Chamfer under 10 cm,
-    rotation within 15 degrees) where the image shows the hand on it: the
-    drawer (measured 4.3 cm) and the microwave (2.6 cm).  Not asserted, see
-    docs/results.md: the laptop (19.7 cm), the refrigerator, whose reaching
-    hand is hidden behind the person so the 2D contact decision misses it
-    (17.8 cm), and the book, here lying on the floor beside a person who
-    does not touch it, seen from 46 degrees above (71 cm, flipped)."""
+    rotation within 15 degrees) in the drawer, the microwave, the
+    refrigerator (measured 5.5 cm, 4 degrees) and the laptop (1.8 cm, 4
+    degrees).  Not asserted, see docs/results.md: the book, here lying on
+    the floor beside a seated person who does not touch it, seen from 47
+    degrees above (21.5 cm, flipped)."""
     for cat, (s, r, row) in clean_fits.items():
         assert r.success, r.message
         assert row["human_chamfer_cm"] < 10, (cat, row)
-    for cat in ("drawer", "microwave"):
+    for cat in ("drawer", "microwave", "refrigerator", "laptop"):
         row = clean_fits[cat][2]
         assert row["object_chamfer_cm"] < 10 and row["rotation_error_deg"] < 15, (cat, row)
 
