@@ -33,8 +33,8 @@ class SamplerSettings:
     temperature: float = 0.05  # the loss's temperature (chosen on a training split)
     # the terms that tie the object to the fitted person and its size prior are
     # softer: the person's own depth is uncertain (chosen on the same split)
-    term_temperatures: tuple = (("scale_prior", 1.0), ("floor", 1.0), ("contact", 1.0), ("reach", 1.0),
-                                ("near", 1.0))
+    term_temperatures: tuple = (("scale_prior", 1.0), ("floor", 1.0), ("above_floor", 1.0), ("contact", 1.0),
+                                ("reach", 1.0), ("near", 1.0))
     keypoint_noise_px: float = 8.0  # human=True: the keypoints' noise scale, pixels at 256 px
     walkers_per_parameter: int = 3  # default nwalkers: this many per sampled parameter
     nsteps: int = 400  # default steps per mode
