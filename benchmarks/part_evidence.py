@@ -31,7 +31,7 @@ import sqfit
 from sqfit.datasets import load
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
-from sqfit.cli.main import _parse_pairs
+from sqfit.cli.main import parse_pairs
 from sqfit.fit.object import make_search, search_view
 
 EDGE_WEIGHTS = (0.03, 0.1, 1.0)
@@ -131,7 +131,7 @@ def main():
     b.add_argument("results")
     args = ap.parse_args()
     if args.what == "terms":
-        terms(args.dataset, _parse_pairs(args.option, ap, "--option"))
+        terms(args.dataset, parse_pairs(args.option, ap, "--option"))
     else:
         from_truth(args.dataset, args.results)
 

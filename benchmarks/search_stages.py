@@ -24,7 +24,7 @@ import sqfit
 from sqfit.datasets import load
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
-from sqfit.cli.main import _parse_pairs
+from sqfit.cli.main import parse_pairs
 from sqfit.fit.object import coarse_fits, full_fits, make_search, regression_of, search_starts, search_view
 from sqfit.geometry.rotations import matrix_from_axis_angle, rotation_angle_between
 
@@ -63,7 +63,7 @@ def main(argv=None):
     ap.add_argument("--within", type=float, default=25.0, help="degrees from the true rotation (default 25)")
     ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="a fit option, repeatable")
     args = ap.parse_args(argv)
-    opts = FitOptions().with_overrides(**_parse_pairs(args.option, ap, "--option"))
+    opts = FitOptions().with_overrides(**parse_pairs(args.option, ap, "--option"))
     ds = load(args.dataset, "test")
     counts, lower, flips, n = np.zeros(len(STEPS), int), 0, [], 0
     for i in range(len(ds)):

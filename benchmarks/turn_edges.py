@@ -69,7 +69,7 @@ def summary(path):
 
 
 def main(argv=None):
-    from sqfit.cli.main import _parse_pairs
+    from sqfit.cli.main import parse_pairs
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--summary", metavar="OUT.jsonl", help="summarise a finished run")
@@ -82,7 +82,7 @@ def main(argv=None):
         return summary(args.summary)
     if not args.out:
         ap.error("give DATASET and OUT.jsonl, or --summary OUT.jsonl")
-    options = FitOptions().with_overrides(**_parse_pairs(args.option, ap, "--option"))
+    options = FitOptions().with_overrides(**parse_pairs(args.option, ap, "--option"))
     measure(args.dataset, args.out, args.ids or sorted(os.listdir(f"{args.dataset}/samples")), options)
 
 

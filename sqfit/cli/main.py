@@ -91,7 +91,7 @@ def _cmd_synth(args, parser) -> int:
     return 0
 
 
-def _parse_pairs(items, parser, flag) -> dict:
+def parse_pairs(items, parser, flag) -> dict:
     """``NAME=VALUE`` strings as a dict (VALUE read as JSON or a Python
     literal when it parses, else as a string)."""
     import ast
@@ -118,7 +118,7 @@ def _fit_options(args, parser) -> dict:
     unknown names and values of the wrong type are usage errors."""
     from ..fit.options import FitOptions
 
-    opts = _parse_pairs(args.option, parser, "--option")
+    opts = parse_pairs(args.option, parser, "--option")
     try:
         FitOptions().with_overrides(**opts)
     except (ValueError, TypeError) as exc:
@@ -138,7 +138,7 @@ def _posterior_options(args, parser):
         if args.posterior_option:
             parser.error("--posterior-option needs --posterior")
         return None
-    kw = _parse_pairs(args.posterior_option, parser, "--posterior-option")
+    kw = parse_pairs(args.posterior_option, parser, "--posterior-option")
     own = {"nwalkers": int, "nsteps": int, "human": bool}
     for name in set(kw) & set(own):
         if type(kw[name]) is not own[name]:

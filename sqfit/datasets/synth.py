@@ -82,9 +82,14 @@ def _left_of(yaw):
     return np.array([math.cos(yaw), 0.0, -math.sin(yaw)])
 
 
-def _to_floor(h, P, floor=0.0):
-    low = _points(h.pose(P), {"left_foot", "right_foot", "left_shin", "right_shin"})[:, 1].min()
-    P.set("ty", P["ty"].value + floor - low)
+#: The parts a person stands, kneels or sits on the floor with.
+FEET = frozenset({"left_foot", "right_foot", "left_shin", "right_shin"})
+
+
+def _to_floor(model, P, names=FEET):
+    """Move the template ``model``'s parameters ``P`` up or down until the
+    lowest point of the parts ``names`` (None: all) is on the floor, y = 0."""
+    P.set("ty", P["ty"].value - _points(model.pose(P), names)[:, 1].min())
     return P
 
 
@@ -456,8 +461,7 @@ def _rest_on_floor(obj, po, rng):
     thin = obj.root.matrix[:, int(np.argmin(size))]
     R = yaw_matrix(rng.uniform(-math.pi, math.pi)) @ matrix_turning(thin, (0.0, 1.0, 0.0))
     set_root_pose(po, R, (0.0, 0.0, 0.0))
-    po.set("ty", -float(_points(obj.pose(po))[:, 1].min()))
-    return po
+    return _to_floor(obj, po, names=None)
 
 
 def _interaction(obj, po, rng, third, apart, seated_apart, seated_watch, kneel):

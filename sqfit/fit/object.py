@@ -64,8 +64,7 @@ def make_search(t, obs, options, ph, regression=None):
     uses = recipes.active_terms(stage, holds, options.weights)
     human = None
     if ph is not None:
-        floor = floor_from_human(ph)[0] if any(u.term in ("floor", "above_floor") for u in uses) else None
-        human = HumanPose(human_template(), ph.values(), floor_point=floor)
+        human = HumanPose(human_template(), ph.values(), floor_point=floor_from_human(ph)[0])
     search = ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), options, uses, human,
                           hoi_statistics().get(t.name), labels)
     search.regression = regression
