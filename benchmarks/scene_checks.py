@@ -7,7 +7,12 @@ other than the arms has its centre inside one of the object's primitives
 (inside-outside value below 1), and how far the recorded
 ``gt["scene"]["visible_fraction_human"]`` is from the share of the person
 that the ground-truth records show in a depth-tested render of the scene.
-Prints the scenes that fail either check, and the counts.
+Prints the scenes that fail either check, and the counts.  Then the floor:
+for the objects at rest apart from their person (no support height), the
+range of their lowest point's height above the floor under the person's
+feet, and for seated people the range of the furniture's lowest point
+against the feet and of the seat's height (the lowest point of the pelvis
+and thighs; metres).
 """
 
 import argparse
@@ -39,15 +44,48 @@ def seen_share(gt, camera):
     return visible_fractions(render(models, camera).instance, human, obj, camera)[0]
 
 
+def floor_heights(gt, records):
+    """Heights (metres) of ``records``' surface points above the floor
+    under the ground-truth person's feet, along the person's up axis."""
+    import sqfit
+    from sqfit.evaluation.metrics import sample_model
+    from sqfit.fit.scene import floor_from_human
+
+    h = sqfit.load_template("human")
+    P = h.parameters()
+    for k, v in gt["human"]["parameters"].items():
+        P.set(k, v)
+    p0, up = floor_from_human(P)
+    return (sample_model(records, 4000, 0)[0] - p0) @ up
+
+
+def floor_ranges(gts):
+    """``(resting, chair, seat)``: ``(height, id)`` of the lowest points of
+    the objects at rest and of the seated people's furniture, and of the
+    seats."""
+    import sqfit
+
+    resting, chair, seat = [], [], []
+    for gt in gts:
+        if gt["scene"]["interaction"] == "apart" and sqfit.load_template(gt["category"]).data.get("support_height") is None:
+            resting.append((floor_heights(gt, gt["object"]["primitives"]).min(), gt["id"]))
+        if gt["scene"].get("posture") == "seated" and gt.get("furniture"):
+            chair.append((floor_heights(gt, gt["furniture"]).min(), gt["id"]))
+            sits = [r for r in gt["human"]["primitives"] if r["name"] in ("pelvis", "left_thigh", "right_thigh")]
+            seat.append((floor_heights(gt, sits).min(), gt["id"]))
+    return resting, chair, seat
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("datasets", nargs="+")
     ap.add_argument("--tolerance", type=float, default=0.1, help="visible share off by more than this is reported")
     args = ap.parse_args(argv)
     for root in args.datasets:
-        n, n_inside, n_vis = 0, 0, 0
+        n, n_inside, n_vis, gts = 0, 0, 0, []
         for d in sorted((Path(root) / "samples").iterdir()):
             gt = json.loads((d / "gt.json").read_text())
+            gts.append(gt)
             smp = read_sample(d, gt["id"])
             n += 1
             low, share = inside(gt), seen_share(gt, smp.camera)
@@ -60,6 +98,11 @@ def main(argv=None):
                       f"visible recorded {recorded:.2f}, rendered {share:.2f}")
         print(f"{root}: {n} scenes, {n_inside} with the person inside the object, "
               f"{n_vis} with the visible share off by more than {args.tolerance:g}")
+        for name, z in zip(("objects at rest, lowest point", "seated people's furniture, lowest point",
+                            "seated people's seat (pelvis and thighs, lowest point)"), floor_ranges(gts)):
+            if z:
+                (lo, lo_id), (hi, hi_id) = min(z), max(z)
+                print(f"  {name}: {len(z)} scenes, {lo:+.3f} ({lo_id}) to {hi:+.3f} ({hi_id}) m above the feet's floor")
 
 
 if __name__ == "__main__":
