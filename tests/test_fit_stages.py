@@ -568,6 +568,36 @@ def test_the_persons_floor_gives_the_search_a_high_or_low_cameras_elevation(cat,
     assert errors[True] < 10 < errors[False]
 
 
+def test_a_flat_object_nobody_holds_gets_hypotheses_lying_on_either_face():
+    """A book lying on the floor apart from its person: the upright
+    hypotheses are all far from it, the rest rotations (the template's
+    ``rest_faces`` turned up, at ``rest_yaws`` yaws) hold one near it; a
+    hand likely on the book (contact probability above ``rest_contact``)
+    leaves them out, as a held book is upright in the hand."""
+    from sqfit.fit.object import hypotheses
+    from sqfit.geometry.rotations import rotation_angle_between
+
+    s, t, P = clean_object_scene("book", 7)
+    assert s.gt["scene"]["interaction"] == "apart" and len(t.rest_faces) == 2
+    search = object_search(t, s)
+    R_true = matrix_from_axis_angle([P[f"rot_{a}"].value for a in "xyz"])
+
+    def nearest(**overrides):
+        opts = FitOptions(regressor=False).with_overrides(**overrides)
+        return min(math.degrees(rotation_angle_between(R, R_true)) for R, _ in hypotheses(search, opts))
+
+    # within the grid's reach: half a yaw step and the elevation's gap to
+    # the nearest one tried (the angle between rotations is a metric)
+    o = FitOptions()
+    gap = min(abs(s.gt["scene"]["elevation_deg"] - e) for e in o.elevation_hypotheses)
+    reach = 180.0 / o.rest_yaws + gap + 2.0
+    assert nearest() < reach < 40 and nearest(rest_yaws=0) > 60
+    search.contact = {"left": 0.9, "right": 0.1}
+    assert nearest() > 60
+    search.contact = {"left": 0.5, "right": 0.5}  # undecided: both kinds
+    assert nearest() < reach
+
+
 def _human_depth_error(s, obs, **overrides):
     from sqfit.fit.human import fit_human
 

@@ -1,3 +1,5 @@
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -213,3 +215,20 @@ def test_every_moving_part_has_a_handle_on_its_own_surface(name):
                    for n, sq in posed.primitives.items()}
             assert gap[leaf.name] < 0.04, (name, leaf.name, gap[leaf.name])
             assert min(gap, key=gap.get) == leaf.name, (name, leaf.name, gap)
+
+
+def test_rest_faces_are_unit_directions_and_bad_ones_are_refused():
+    """``rest_faces`` (template data) become unit vectors; a face that is
+    not three finite numbers, or is zero, is refused naming the template."""
+    from sqfit.templates.template import Template
+
+    book = load_template("book")
+    assert len(book.rest_faces) == 2 and np.allclose(book.rest_faces, [[0, 0, 1], [0, 0, -1]])
+    assert load_template("refrigerator").rest_faces == []
+    data = json.loads(json.dumps(book.data))
+    data["rest_faces"] = [[0, 0, 2]]
+    assert np.allclose(Template(data).rest_faces, [[0, 0, 1]])
+    for bad in ([[0, 0, 0]], [[0, 1]], [[0, float("nan"), 1]]):
+        data["rest_faces"] = bad
+        with pytest.raises(ValueError, match="book: rest_faces"):
+            Template(data)

@@ -17,6 +17,10 @@ OUT = Path(__file__).resolve().parents[1] / "sqfit" / "templates" / "data"
 BOX = (0.2, 0.2)
 # local z -> canonical y: rotation of -90 degrees about x
 Y_AXIS_ROT = [math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0]
+# a flat object at rest lies on either broad face: its +z or its -z up (the
+# fit tries these for a book nobody holds; the scissors' were measured and
+# left out: docs/development/log.md)
+REST_FLAT = [[0, 0, 1], [0, 0, -1]]
 
 
 def part(name, dims, centre, eps=BOX, round_axis=None, parent=None, joint=None, handle=None):
@@ -125,7 +129,7 @@ T["murphy_bed"] = dict(interaction="sit", support_height=1.1, parts=[
     leaf("cabinet", "bed", (1.55, 2.05, 0.35), (0, 0.025, 0.1),
          joint=rev([1, 0, 0], [0, -1.0, 0.275], 0, 90, 90), handle=(0, 0.95, 0.3)),
 ])
-T["book"] = dict(interaction="hold", support_height=None, parts=[
+T["book"] = dict(interaction="hold", support_height=None, rest_faces=REST_FLAT, parts=[
     part("back_cover", (0.15, 0.23, 0.015), (0, 0, 0), eps=(0.1, 0.1)),
     leaf("back_cover", "front_cover", (0.15, 0.23, 0.015), (0, 0, 0.016), eps=(0.1, 0.1),
          joint=rev([0, -1, 0], [-0.075, 0, 0.008], 0, 180, 150), handle=(0.07, 0, 0.024)),
@@ -160,6 +164,7 @@ def main():
             "scale_range": [0.8, 1.25],
             "interaction": spec["interaction"],
             "support_height": spec["support_height"],
+            **({"rest_faces": spec["rest_faces"]} if "rest_faces" in spec else {}),
             "parts": spec["parts"],
         }
         (OUT / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")

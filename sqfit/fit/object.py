@@ -10,9 +10,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..geometry.camera import Camera, resized_intrinsics
+from ..geometry.rotations import matrix_turning
 from ..geometry.view import view_angles, view_rotation
 from . import evidence, recipes
-from .contact import contact_probabilities, gate_values, handle_inputs
+from .contact import HANDS, contact_probabilities, gate_values, handle_inputs
 from .context import HumanPose, TermContext
 from .evidence import conditions
 from .failures import check_depth
@@ -141,12 +142,30 @@ def hypotheses(search, options, regression=None):
     person = person_elevation(search) if options.person_elevation else None
     if person is not None and min(abs(person - e) for e in elevations) > np.radians(options.person_elevation_gap):
         elevations.append(person)
+    resting = rest_rotations(search, options.rest_yaws, elevations)
     if regression is None:
         return [(R, sp.start(R, np.zeros(3)))
-                for R in rotation_hypotheses(options.yaw_hypotheses, np.degrees(elevations))]
-    return [(R, regression_vector(sp, regression, R))
-            for theta in regression.hypothesis_yaws(options.regressor_mass, options.regressor_min_yaws)
-            for R in (view_rotation(theta, e, regression.ray) for e in elevations)]
+                for R in rotation_hypotheses(options.yaw_hypotheses, np.degrees(elevations)) + resting]
+    upright = [view_rotation(theta, e, regression.ray)
+               for theta in regression.hypothesis_yaws(options.regressor_mass, options.regressor_min_yaws)
+               for e in elevations]
+    return [(R, regression_vector(sp, regression, R)) for R in upright + resting]
+
+
+def rest_rotations(search, n_yaw, elevations):
+    """Rotations of the object lying at rest on each of its template's
+    ``rest_faces`` (that face's direction turned onto the template's up
+    axis), at ``n_yaw`` yaws about the up axis, seen along the object mask's
+    ray from each of the ``elevations`` (radians); none for a template
+    without rest faces, or when a hand likely holds it (a contact
+    probability above ``rest_contact``; undecided hands are 0.5)."""
+    t = search.t
+    held = search.contact is not None and max(search.contact[s] for s in HANDS) > search.options.rest_contact
+    if not t.rest_faces or n_yaw <= 0 or held:
+        return []
+    ray = search.mask_geometry[1]
+    return [view_rotation(2 * np.pi * k / n_yaw, e, ray) @ matrix_turning(face, t.up)
+            for face in t.rest_faces for e in elevations for k in range(n_yaw)]
 
 
 def person_elevation(search):

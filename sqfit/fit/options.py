@@ -91,6 +91,8 @@ class FitOptions:
     elevation_hypotheses: tuple = (5.0, 25.0)  # camera elevations tried, degrees ...
     person_elevation: bool = False  # ... and the camera's elevation over the fitted person's floor, when
     person_elevation_gap: float = 10.0  # ... it is more than this many degrees from every other one tried
+    rest_yaws: int = 8  # yaws tried per rest face and elevation, for an object that may lie flat (rest_faces)
+    rest_contact: float = 0.5  # ... when no hand's contact probability is above this
     keep_hypotheses: int = 4  # refined fully
     coarse_hypotheses: int = 16  # the best starts, whose translation and size are fitted ...
     search_coarse_evals: int = 20  # ... with this many NLopt evaluations each

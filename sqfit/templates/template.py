@@ -85,6 +85,14 @@ def _arr(d, key, n, where):
     return a
 
 
+def _direction(v, where):
+    """A unit 3-vector from template data ``v``."""
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) < 1e-9:
+        raise ValueError(f"{where}: each must be 3 finite numbers, not all zero, got {v!r}")
+    return a / np.linalg.norm(a)
+
+
 def _parse_joint(d, kind, where):
     if d is None:
         return Joint("free", center=np.zeros(3))
@@ -181,6 +189,7 @@ class Template:
         self.front = np.asarray(data.get("front", [0, 0, 1]), float)
         self.scale_range = tuple(float(v) for v in data.get("scale_range", (0.8, 1.25)))
         self.interaction = data.get("interaction")
+        self.rest_faces = [_direction(v, f"template {self.name}: rest_faces") for v in data.get("rest_faces", [])]
         self.keypoints = {
             k: (v["part"], np.asarray(v["point"], float)) for k, v in data.get("keypoints", {}).items()
         }
