@@ -10,6 +10,19 @@ nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ("uncertainty_analysis.ipynb", "calibration.ipynb")
+# what a test run sets after a notebook's "parameters" cell (as papermill
+# would): the calibration notebook's 18 fits and posteriors take about four
+# minutes, a quarter of the suite; six of them exercise every cell
+OVERRIDES = {"calibration.ipynb": "SCENES = 6"}
+
+
+def _with_overrides(nb, name):
+    if name not in OVERRIDES:
+        return nb
+    tagged = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
+    assert len(tagged) == 1, f"{name} needs one cell tagged 'parameters'"
+    nb.cells.insert(tagged[0] + 1, nbformat.v4.new_code_cell(OVERRIDES[name]))
+    return nb
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
@@ -28,7 +41,7 @@ def _text(cell):
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs(name, tmp_path):
-    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    nb = _with_overrides(nbformat.read(ROOT / "notebooks" / name, as_version=4), name)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
     client.execute()
@@ -41,3 +54,4 @@ def test_notebook_runs(name, tmp_path):
         assert text.count("flip probability") >= 2
     else:
         assert "in 90% interval" in text and "depth" in text
+        assert 0 < text.count("  flip p ") <= 6  # one line per scene: the override held
