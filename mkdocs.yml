@@ -17,6 +17,7 @@ nav:
   - Benchmarks: benchmarks.md
   - API reference: api.md
   - Development log: development/log.md
+  - Past results: development/past-results.md
 plugins:
   - search
   # the notebooks are committed without outputs and executed when the site is

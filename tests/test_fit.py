@@ -125,7 +125,7 @@ def test_clean_fits_recover_the_ground_truth(clean_fits):
     to a few cm in every scene.  The object is recovered (Chamfer under 10 cm,
     rotation within 15 degrees) in the drawer, the microwave, the
     refrigerator (measured 5.5 cm, 4 degrees) and the laptop (1.8 cm, 4
-    degrees).  Not asserted, see docs/results.md: the book, here lying on
+    degrees).  Not asserted, see docs/development/past-results.md: the book, here lying on
     the floor beside a seated person who does not touch it, seen from 47
     degrees above (21.5 cm, flipped)."""
     for cat, (s, r, row) in clean_fits.items():

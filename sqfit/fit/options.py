@@ -41,7 +41,7 @@ class Weights:
     # (off: more flips on one of the two development seeds; docs/fitting.md)
     search_part_prior: float = 0.1  # leaves toward the regressor's states, per (regressor spread)^2
     search_handle: float = 0.0  # handle categories: a detected wrist on a moving part's projected handle (off:
-    # on the development scenes it did not improve part states; docs/results.md)
+    # on the development scenes it did not improve part states; docs/development/past-results.md)
     # the joint stage
     object_silhouette: float = 0.05  # object samples outside object | human masks, per pixel at 256 px
     object_coverage: float = 0.05  # object mask contour points away from the model, per pixel at 256 px

@@ -199,7 +199,8 @@ PERSON_PRIORS = ("search_front", "search_contact", "search_handle")
 @dataclass(frozen=True)
 class Variant:
     """Switches of a variant: part evidence (given part masks), the IUV
-    proxy (only in variant ``iuv``: it did not pay, docs/results.md), the
+    proxy (only in variant ``iuv``: off by default, chosen on a development
+    seed; docs/results.md has what it is worth on the report seed), the
     HOI family (front, contact, reach, near, hoi), rigid parts held at
     their common state, 2D object keypoints, the regressor's hypotheses,
     and whether the object is optimised at all (regressor_only: the
