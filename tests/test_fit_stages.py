@@ -8,6 +8,7 @@ import pytest
 import sqfit
 from sqfit.datasets.synth import make_scene
 from sqfit.fit import FitOptions, failures, pipeline, recipes, scene
+from sqfit.fit import object as object_stage
 from sqfit.fit.api import check_inputs
 from sqfit.fit.context import HumanPose
 from sqfit.fit.search import ObjectSearch
@@ -464,6 +465,33 @@ def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
     assert "the search's solution kept" in r.stages["object"]["mask_guard"]
     assert r.stages["object"]["mask_iou"] >= 0.5
     assert pipeline.object_mask_iou(r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)) >= 0.5
+
+
+def test_the_fit_without_the_iuv_proxy_is_kept_when_the_proxy_leaves_the_mask(monkeypatch):
+    """Variant iuv: when the proxy's rounds carry the object off its mask,
+    the object stages run again without the proxy and their solution is
+    kept; with a proxy that stays on the mask nothing runs twice."""
+    s = make_scene("drawer", 2, 77, 96)
+    real, calls = object_stage.proxy_rounds, []
+
+    def astray(search, refined, *a):
+        out = real(search, refined, *a)
+        z = out[0][1].copy()
+        z[search.space.indices("translation")[0]] += 3.0
+        return [(out[0][0], z)] + out[1:]
+
+    monkeypatch.setattr(object_stage, "proxy_rounds", lambda *a: calls.append(1) or astray(*a))
+    fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, joint_stage=False,
+                image_fallback=False)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, variant="iuv", **fast)
+    assert r.success, r.message
+    assert calls == [1] and not r.stages["object"]["iuv_proxy"] and r.stages["with_proxy"]["mask_iou"] < 0.5
+    assert "the fit without it kept" in r.stages["object"]["mask_guard"]
+    assert pipeline.object_mask_iou(r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)) >= 0.5
+    monkeypatch.setattr(object_stage, "proxy_rounds", lambda *a: calls.append(2) or real(*a))
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, variant="iuv", **fast)
+    assert r.success and calls == [1, 2] and r.stages["object"]["iuv_proxy"]
+    assert "mask_guard" not in r.stages["object"]
 
 
 def test_part_seams_and_the_edges_inside_the_object_mask():

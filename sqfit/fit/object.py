@@ -290,6 +290,7 @@ def fit_object(t, obs, options, ph=None):
     if options.turn_check:
         best_v, best_z, turn = turn_check(search, best_v, best_z, obs, options)
     P, info, search = _finish(search, best_v, best_z, options, t0, len(hyps), regression)
+    info["iuv_proxy"] = bool(use_proxy)
     if turn is not None:
         info["turn"] = turn
     return P, info, search

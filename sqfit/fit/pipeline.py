@@ -26,32 +26,50 @@ def run(obs, options, category, id=None):
     h, t = load_template("human"), load_template(category)
     result = FitResult(category=category, variant=options.variant, id=id, image=obs.image, camera=obs.camera,
                        observations=obs, options=options)
-    ph = po = None
-    candidates = []  # object solutions, preferred first: the joint stage's, then the search's
-    runs = lambda name, human: all(conditions(obs, options, t, human)(c) for c in recipes.stage(name).when)  # noqa: E731
+    ph = po = ph_human = None
+    candidates, proxy = [], False  # object solutions, preferred first: the joint stage's, then the search's
     try:
         if "human" in obs.masks or obs.keypoints is not None:
             ph, info, tv = fit_human(h, obs, options)
             result.stages["human"] = info
             result.terms.update({f"human/{k}": v for k, v in tv.items()})
-        if runs("object_search", ph is not None) and not _fails_on_a_tiny_object_mask(result, obs, options):
-            po, info, search = fit_object(t, obs, options, ph)
-            result.stages["object"] = info
-            if search.contact is not None:
-                result.stages["object"]["contact"] = search.contact
-            result.terms["object/search_loss"] = info["loss"]
-            candidates = [po]
-            if runs("joint", ph is not None):
-                ph, po = _joint(h, ph, t, po, obs, options, search, result)
-                candidates = [po] + [c for c in candidates if c is not po]
+        if _runs("object_search", obs, options, t, ph) and not _fails_on_a_tiny_object_mask(result, obs, options):
+            ph_human = ph
+            ph, po, candidates, proxy = _object_and_joint(h, ph, t, obs, options, result)
     except Diverged as exc:
         result.success, result.message = False, f"Diverged: {exc}"
     result.human = h.pose(ph) if ph is not None else None
     result.object = t.pose(po) if po is not None else None
     if result.success and candidates and options.flags.optimise_object:
-        if not _mask_guard(result, t, candidates, obs, options) and options.image_fallback and ph is not None:
+        stands = _mask_guard(result, t, candidates, obs, options)
+        if not stands and proxy:
+            stands, ph_kept = _without_proxy(result, h, ph_human, t, obs, options)
+            ph = ph_kept if stands else ph
+        if not stands and options.image_fallback and ph is not None:
             _image_only_search(result, t, obs, options, ph)
     return _checked(result)
+
+
+def _runs(name, obs, options, t, ph):
+    """Whether stage ``name``'s conditions (its ``when``) hold."""
+    return all(conditions(obs, options, t, ph is not None)(c) for c in recipes.stage(name).when)
+
+
+def _object_and_joint(h, ph, t, obs, options, result):
+    """Stages object_search and joint from the human stage's ``ph``; fills
+    ``result``'s stages and terms.  Returns ``(ph, po, candidates,
+    proxy)``: the kept human and object, the mask guard's candidates
+    (preferred first) and whether the IUV proxy's labels took part."""
+    po, info, search = fit_object(t, obs, options, ph)
+    result.stages["object"] = info
+    if search.contact is not None:
+        result.stages["object"]["contact"] = search.contact
+    result.terms["object/search_loss"] = info["loss"]
+    candidates = [po]
+    if _runs("joint", obs, options, t, ph):
+        ph, po = _joint(h, ph, t, po, obs, options, search, result)
+        candidates = [po] + [c for c in candidates if c is not po]
+    return ph, po, candidates, bool(info.get("iuv_proxy"))
 
 
 def _fails_on_a_tiny_object_mask(result, obs, options):
@@ -136,6 +154,42 @@ def _guard_iou(model, obs, options):
     ``object_iou_tolerance_px``)."""
     return object_mask_iou(model, obs, options.object_iou_margin_px * obs.scale,
                            options.object_iou_tolerance_px * obs.scale)
+
+
+def _without_proxy(result, h, ph_human, t, obs, options):
+    """When no solution of a fit with the IUV proxy explains the object
+    mask, the proxy's segmentation may have led the search and the joint
+    stage astray: both run again from the human stage's ``ph_human``
+    without it (``proxy_rounds`` 0, as in variant full), and their result is
+    kept, the fit a success again, if it passes the mask guard.  The
+    discarded attempt stays in ``result.stages`` (``"with_proxy"`` or
+    ``"without_proxy"``: its IoU and seconds).  Returns ``(stands, ph)``:
+    whether it did, and the human kept."""
+    before = (dict(result.stages), dict(result.terms), result.human, result.object, result.message)
+    first, second = _attempt(result.stages), None
+    try:
+        ph, po, candidates, _ = _object_and_joint(h, ph_human, t, obs, options.with_overrides(proxy_rounds=0), result)
+        result.human, result.object = (h.pose(ph) if ph is not None else None), t.pose(po)
+        stands = _mask_guard(result, t, candidates, obs, options)
+    except Diverged as exc:
+        stands, second = False, {"mask_iou": None, "message": f"Diverged: {exc}"}
+    if stands:
+        result.success, result.message = True, ""
+        result.stages["object"]["mask_guard"] = (f"no solution of the fit with the IUV proxy explained the object "
+                                                 f"mask (IoU {first['mask_iou']:.2f}); the fit without it kept")
+        result.stages["with_proxy"] = first
+        return True, ph
+    second = second or _attempt(result.stages)
+    result.stages, result.terms, result.human, result.object, result.message = before
+    result.stages["without_proxy"] = second
+    return False, None
+
+
+def _attempt(stages):
+    """The mask IoU, seconds and message of an attempt at the object stages."""
+    obj = stages["object"]
+    return {"mask_iou": obj.get("mask_iou"), "message": obj.get("message", ""),
+            "seconds": obj.get("seconds", 0.0) + stages.get("joint", {}).get("seconds", 0.0)}
 
 
 def _image_only_search(result, template, obs, options, ph):
