@@ -122,25 +122,38 @@ def interior_edges(image, object_mask, human_mask, margin_px, thresholds):
     return edges, interior
 
 
-def dark_lines(image, interior, kernel_px, contrast):
-    """Thin dark lines of the image inside ``interior``: the pixels whose
-    grey is below the grey of its morphological closing (a disc of
-    ``kernel_px`` pixels) by more than ``contrast`` times the closing (a
-    black-hat, relative to the local brightness).  A gap between two parts
-    (a door and its body, a lid and its base) is such a line; a crease
-    between two faces of one part is a step of brightness, which the
-    closing keeps, so it is not.  (H, W) bool.
+def dark_line_strength(image, kernel_px):
+    """How much darker each pixel is than its surroundings: the grey of the
+    image's morphological closing (a disc of ``kernel_px`` pixels) less the
+    pixel's grey, as a fraction of the closing (a black-hat relative to the
+    local brightness), in [0, 1] (H, W) float32.  High on thin dark lines
+    such as the gap between two parts; 0 on a step of brightness such as a
+    crease between two faces of one part, which the closing keeps.
 
-    >>> im = np.full((9, 9, 3), 200, np.uint8); im[:, 4] = 100; im[:, 6:] = 50
-    >>> sorted(set(np.nonzero(dark_lines(im, np.ones((9, 9), bool), 5, 0.15))[1].tolist()))
-    [4]
+    >>> im = np.full((5, 7, 3), 200, np.uint8); im[:, 3] = 100
+    >>> dark_line_strength(im, 5)[2].round(2).tolist()
+    [0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]
     """
     import cv2
 
     grey = np.asarray(image, np.float32).mean(axis=2)
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (kernel_px, kernel_px))
     closed = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, disc, borderType=cv2.BORDER_REPLICATE)
-    return (closed - grey > contrast * np.maximum(closed, 1.0)) & np.asarray(interior, bool)
+    return np.clip((closed - grey) / np.maximum(closed, 1.0), 0.0, 1.0)
+
+
+def dark_lines(image, interior, kernel_px, contrast):
+    """Thin dark lines of the image inside ``interior``: the pixels whose
+    :func:`dark_line_strength` is above ``contrast``.  A gap between two
+    parts (a door and its body, a lid and its base) is such a line; a
+    crease between two faces of one part is a step of brightness, which the
+    closing keeps, so it is not.  (H, W) bool.
+
+    >>> im = np.full((9, 9, 3), 200, np.uint8); im[:, 4] = 100; im[:, 6:] = 50
+    >>> sorted(set(np.nonzero(dark_lines(im, np.ones((9, 9), bool), 5, 0.15))[1].tolist()))
+    [4]
+    """
+    return (dark_line_strength(image, kernel_px) > contrast) & np.asarray(interior, bool)
 
 
 def part_seams(labels):

@@ -1,0 +1,87 @@
+"""How well part labels agree with the true part masks: the fitted pose's own layout against the IUV proxy's.
+
+    python benchmarks/proxy_labels.py DATASET RESULTS [--erode PX] [--worst K]
+
+For every fitted scene of RESULTS (``sqfit batch`` on a dataset of ``sqfit
+synth``) whose object has more than one part: the share of the object's
+visible pixels (observed object mask and a true part) whose label is the true
+part's, for
+
+- ``rendered``: the part layout the fitted object renders (the hypothesis the
+  proxy is seeded from);
+- ``proxy (sobel)``: :func:`sqfit.observe.maps.iuv_proxy_labels` seeded by
+  that layout on the Sobel edge strength, as variant iuv computes it;
+- ``proxy (dark lines)``: the same watershed on
+  :func:`sqfit.observe.maps.dark_line_strength` (the gaps between parts).
+
+The figures say whether the proxy's segmentation carries information that
+the hypothesis does not; they are label agreements, not fit errors.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sqfit.datasets.format import read_sample
+from sqfit.fit.result import FitResult
+from sqfit.observe.maps import dark_line_strength, image_edges, iuv_proxy_labels
+from sqfit.render.fast import render_labels
+
+COLUMNS = ("rendered", "proxy (sobel)", "proxy (dark lines)")
+
+
+def agreements(sample, result, erode_px=3):
+    """The three label agreements of one scene, or None when it has one
+    part or fewer than 50 scored pixels."""
+    names = list(sample.gt["iuv_index"]["object"])
+    if len(names) < 2:
+        return None
+    truth = np.zeros(sample.masks["object"].shape, int)
+    for i, (name, mask) in enumerate(sample.part_masks().items()):
+        truth[mask] = names.index(name) + 1
+    scored = sample.masks["object"] & (truth > 0)
+    if scored.sum() < 50:
+        return None
+    layout = render_labels([(2, [result.object.primitives[n] for n in names])], sample.camera)
+    kernel = 2 * round(5 * max(sample.image.shape[:2]) / 256 / 2 - 0.5) + 1
+    mask = sample.masks["object"]
+    labels = [layout, iuv_proxy_labels(image_edges(sample.image), mask, layout, erode_px),
+              iuv_proxy_labels(dark_line_strength(sample.image, kernel), mask, layout, erode_px)]
+    return [float(np.mean(lab[scored] == truth[scored])) for lab in labels]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("dataset")
+    ap.add_argument("results")
+    ap.add_argument("--erode", type=int, default=3, help="the seeds' erosion, pixels (the fit's proxy_erode_px)")
+    ap.add_argument("--worst", type=int, default=5, help="list the K scenes where the proxy loses most")
+    args = ap.parse_args()
+    rows = {}
+    for f in sorted(Path(args.results).glob("*.json")):
+        if f.name == "batch.json" or f.name.endswith(".error.json"):
+            continue
+        d = json.loads(f.read_text())
+        if d.get("success") and d.get("object"):
+            a = agreements(read_sample(Path(args.dataset) / "samples" / d["id"]), FitResult.from_dict(d),
+                           args.erode)
+            if a is not None:
+                rows[d["id"]] = a
+    if not rows:
+        raise SystemExit(f"no fitted scene with a multi-part object in {args.results}")
+    a = np.array(list(rows.values()))
+    print(f"{len(rows)} scenes with more than one part\n\n| labels | mean agreement | median | "
+          "better than rendered (> 0.01) | worse |\n|---|---|---|---|---|")
+    for j, name in enumerate(COLUMNS):
+        better, worse = (a[:, j] > a[:, 0] + 0.01).mean(), (a[:, j] < a[:, 0] - 0.01).mean()
+        print(f"| {name} | {a[:, j].mean():.3f} | {np.median(a[:, j]):.3f} | "
+              + (f"{better:.2f} | {worse:.2f} |" if j else " |  |"))
+    print("\nwhere the Sobel proxy loses most against the rendered layout:")
+    for sid in sorted(rows, key=lambda k: rows[k][1] - rows[k][0])[: args.worst]:
+        print(f"  {sid}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(COLUMNS, rows[sid])))
+
+
+if __name__ == "__main__":
+    main()
