@@ -1,6 +1,6 @@
 """How well part labels agree with the true part masks: the fitted pose's own layout against the IUV proxy's.
 
-    python benchmarks/proxy_labels.py DATASET RESULTS [--erode PX] [--worst K]
+    python benchmarks/proxy_labels.py DATASET RESULTS [--erode PX] [--worst K] [--compare FOLDER ...]
 
 For every fitted scene of RESULTS (``sqfit batch`` on a dataset of ``sqfit
 synth``) whose object has more than one part: the share of the object's
@@ -15,7 +15,11 @@ part's, for
   :func:`sqfit.observe.maps.dark_line_strength` (the gaps between parts).
 
 The figures say whether the proxy's segmentation carries information that
-the hypothesis does not; they are label agreements, not fit errors.
+the hypothesis does not; they are label agreements, not fit errors.  With
+``--compare``, the scenes are split into bands of the Sobel proxy's
+agreement, and each band gets the mean part-state error of a scene (as
+``benchmarks/part_scores.py`` scores it) of every compared results folder,
+over the scenes that all of them fitted.
 """
 
 import argparse
@@ -23,6 +27,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from part_scores import scores
 
 from sqfit.datasets.format import read_sample
 from sqfit.fit.result import FitResult
@@ -30,6 +35,7 @@ from sqfit.observe.maps import dark_line_strength, image_edges, iuv_proxy_labels
 from sqfit.render.fast import render_labels
 
 COLUMNS = ("rendered", "proxy (sobel)", "proxy (dark lines)")
+BANDS = ((0.0, 0.8), (0.8, 0.95), (0.95, 1.01))
 
 
 def agreements(sample, result, erode_px=3):
@@ -52,11 +58,26 @@ def agreements(sample, result, erode_px=3):
     return [float(np.mean(lab[scored] == truth[scored])) for lab in labels]
 
 
+def compare(dataset, rows, folders):
+    """Print the mean part error per scene of each of ``folders`` in each
+    band of the Sobel proxy's agreement (``rows``: ``{id: agreements}``)."""
+    errors = [{k: float(np.mean(v[0])) for k, v in scores(dataset, f)[0].items() if v[0]} for f in folders]
+    ids = [k for k in rows if all(k in e for e in errors)]
+    print(f"\nmean part error of a scene by the proxy's agreement ({len(ids)} scenes fitted by all)\n\n| agreement "
+          "| scenes | " + " | ".join(Path(f).name for f in folders) + " |\n|---|---|" + "---|" * len(folders))
+    for lo, hi in BANDS:
+        band = [k for k in ids if lo <= rows[k][1] < hi]
+        if band:
+            print(f"| [{lo:g}, {min(hi, 1):g}{']' if hi > 1 else ')'} | {len(band)} | "
+                  + " | ".join(f"{np.mean([e[k] for k in band]):.1f}" for e in errors) + " |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("dataset")
     ap.add_argument("results")
     ap.add_argument("--erode", type=int, default=3, help="the seeds' erosion, pixels (the fit's proxy_erode_px)")
+    ap.add_argument("--compare", nargs="+", default=[], help="results folders whose part errors to show by band")
     ap.add_argument("--worst", type=int, default=5, help="list the K scenes where the proxy loses most")
     args = ap.parse_args()
     rows = {}
@@ -81,6 +102,8 @@ def main():
     print("\nwhere the Sobel proxy loses most against the rendered layout:")
     for sid in sorted(rows, key=lambda k: rows[k][1] - rows[k][0])[: args.worst]:
         print(f"  {sid}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(COLUMNS, rows[sid])))
+    if args.compare:
+        compare(args.dataset, rows, args.compare)
 
 
 if __name__ == "__main__":
