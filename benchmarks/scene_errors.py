@@ -24,7 +24,7 @@ import numpy as np
 
 import sqfit
 from sqfit.fit.result import FitResult
-from sqfit.render.pictures import fit_views, label
+from sqfit.render.pictures import against_truth
 
 from posture_errors import up_error_deg
 
@@ -46,9 +46,7 @@ def views(s, r):
     """Fit above truth, three panels each (uint8 RGB)."""
     fit = FitResult.from_dict(r)
     truth = {"human": s.gt["human"]["primitives"], "object": s.gt["object"]["primitives"]}
-    bottom = fit_views(s.image, s.camera, truth, up=fit.up)
-    return np.vstack([label(fit.overlay(image=s.image), f"fit: {s.id}"),
-                      label(bottom, f"truth: {s.id}")])
+    return against_truth(fit.overlay(image=s.image), s.image, s.camera, truth, up=fit.up, name=s.id)
 
 
 def main(argv=None):

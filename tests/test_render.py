@@ -83,3 +83,24 @@ def test_iuv_part_index_and_background():
     assert np.all(r.rgb[r.instance == 0] == 10)
     with pytest.raises(ValueError, match="background"):
         render({"object": t.pose(P)}, cam, background=bg[:10])
+
+
+def test_a_fit_above_its_truth_shows_a_depth_error_from_the_side():
+    """against_truth: the fit's three panels above the truth's, seen along
+    the same directions; with the fit at the truth the two rows agree, and
+    an object moved along the camera ray shows in the side view."""
+    from sqfit.render.pictures import against_truth, fit_views
+
+    models, cam = random_scene(np.random.default_rng(3), 128)
+    truth = {k: m.records() for k, m in models.items()}
+    image = np.full((128, 128, 3), 90, np.uint8)
+    fit = fit_views(image, cam, truth, size=128)
+    same = against_truth(fit, image, cam, truth)
+    assert same.shape == (256, fit.shape[1], 3)
+    assert np.array_equal(same[20:128], same[148:])  # below the labels
+    nearer = {"human": truth["human"],
+              "object": [{**r, "translation": list(np.multiply(r["translation"], 0.8))} for r in truth["object"]]}
+    moved = against_truth(fit_views(image, cam, nearer, size=128), image, cam, truth)
+    w = fit.shape[1] - 2 * 128  # the first panel's width; then the side view, then the top view
+    side_fit, side_truth = moved[20:128, w:w + 128], moved[148:, w:w + 128]
+    assert np.mean(np.any(side_fit != side_truth, axis=2)) > 0.01

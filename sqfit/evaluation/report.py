@@ -402,8 +402,9 @@ def _safe(label):
 
 def _overlay_grid(best, worst, ds, path, plt, label):
     n = max(len(best), len(worst))
-    # one fit a row (the fit over the image, from the side, from above): best left, worst right
-    fig, axes = plt.subplots(n, 2, figsize=(15, 2.7 * n + 0.6), squeeze=False)
+    # one fit a row (the fit over the image, from the side, from above, above the truth's same three):
+    # best left, worst right
+    fig, axes = plt.subplots(n, 2, figsize=(15, 5.2 * n + 0.6), squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
     for (col, rows) in ((0, best), (1, worst)):
@@ -411,22 +412,26 @@ def _overlay_grid(best, worst, ds, path, plt, label):
             _overlay_cell(axes[k, col], r, ds)
     axes[0, 0].set_title("best\n" + axes[0, 0].get_title(), fontsize=9)
     axes[0, 1].set_title("worst\n" + axes[0, 1].get_title(), fontsize=9)
-    fig.suptitle(f"{label}: best and worst fits by object Chamfer")
+    fig.suptitle(f"{label}: best and worst fits by object Chamfer, each above its ground truth")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
 def _overlay_cell(ax, r, ds):
-    """One fit's three panels, titled with its id and object Chamfer."""
+    """One fit's three panels above its ground truth's
+    (:func:`~sqfit.render.pictures.against_truth`), titled with its id and
+    object Chamfer."""
     from ..datasets.format import read_sample
     from ..fit.result import FitResult
+    from ..render.pictures import against_truth
 
     smp = read_sample(ds.root / "samples" / r["id"], r["id"])
     d = json.loads((Path(r["folder"]) / f"{r['id']}{RESULT}").read_text())
     res = FitResult.from_dict(d)
     res.camera = res.camera or smp.camera
-    ax.imshow(res.overlay(smp.image))
+    truth = {k: smp.gt[k]["primitives"] for k in ("human", "object") if (smp.gt.get(k) or {}).get("primitives")}
+    ax.imshow(against_truth(res.overlay(smp.image), smp.image, smp.camera, truth, up=res.up))
     ax.set_title(f"{r['id']}: object CD {r['object_chamfer_cm']:.1f} cm", fontsize=9)
 
 

@@ -187,3 +187,16 @@ def fit_views(image, camera, records_by_model, size=256, alpha=0.55, up=None):
         pic = side_view(models, *views[name], size) if models else np.full((size, size, 3), 235, np.uint8)
         panels.append(label(pic, text))
     return np.hstack(panels)
+
+
+def against_truth(fit_picture, image, camera, truth_records, up=None, name=""):
+    """A fit's three panels (:func:`fit_views`: over the image, from the
+    side, from above) above the same three of the ground truth
+    ``truth_records`` (``{"human": [...], "object": [...]}`` primitive
+    records), seen along the same directions (``up``: the fit's up axis),
+    so that a depth, posture or facing error shows as a difference between
+    the rows.  (2 H, W, 3) uint8."""
+    truth = fit_views(image, camera, truth_records, size=fit_picture.shape[0], up=up)
+    return np.vstack([label(fit_picture, f"fit: {name}" if name else "fit"),
+                      label(truth, f"truth: {name}" if name else "truth")])
+
