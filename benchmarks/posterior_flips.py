@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sqfit.evaluation.report import read_results
 from sqfit.posterior.calibration import score
 
 
@@ -27,9 +28,9 @@ def main(argv=None):
     ap.add_argument("results")
     args = ap.parse_args(argv)
     rows = []
-    for f in sorted(Path(args.results).glob("*.json")):
-        r = json.loads(f.read_text())
-        post = r.get("posterior") if isinstance(r, dict) else None
+    for rec in read_results(args.results):
+        r = rec["data"]
+        post = r.get("posterior") if rec["ok"] else None
         if not post or not r.get("success"):
             continue
         gt = json.loads((Path(args.dataset) / "samples" / r["id"] / "gt.json").read_text())

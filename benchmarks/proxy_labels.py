@@ -23,13 +23,13 @@ over the scenes that all of them fitted.
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from part_scores import scores
 
 from sqfit.datasets.format import read_sample
+from sqfit.evaluation.report import read_results
 from sqfit.fit.result import FitResult
 from sqfit.observe.maps import dark_line_strength, image_edges, iuv_proxy_labels
 from sqfit.render.fast import render_labels
@@ -81,11 +81,9 @@ def main():
     ap.add_argument("--worst", type=int, default=5, help="list the K scenes where the proxy loses most")
     args = ap.parse_args()
     rows = {}
-    for f in sorted(Path(args.results).glob("*.json")):
-        if f.name == "batch.json" or f.name.endswith(".error.json"):
-            continue
-        d = json.loads(f.read_text())
-        if d.get("success") and d.get("object"):
+    for rec in read_results(args.results):
+        d = rec["data"]
+        if rec["ok"] and d.get("success") and d.get("object"):
             a = agreements(read_sample(Path(args.dataset) / "samples" / d["id"]), FitResult.from_dict(d),
                            args.erode)
             if a is not None:
