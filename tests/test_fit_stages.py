@@ -494,6 +494,34 @@ def test_the_fit_without_the_iuv_proxy_is_kept_when_the_proxy_leaves_the_mask(mo
     assert "mask_guard" not in r.stages["object"]
 
 
+def test_parts_the_image_edges_do_not_support_are_held_at_their_common_states():
+    """The parts' evidence gate: when the IUV proxy seeded by the search's
+    best layout keeps less of it than ``part_evidence_min``, the leaves are
+    held at their common states through the search's last refinement and
+    the joint stage; the agreement is in the result.  At 0 the gate is off;
+    variant rigid and given part masks do not use it."""
+    s = make_scene("drawer", 2, 77, 96)
+    t = sqfit.load_template("drawer")
+    common = {p.name: p.joint.common for p in t.leaves}
+    fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, image_fallback=False)
+    args = (s.image, s.masks, "drawer", s.keypoints, s.camera)
+    held = sqfit.fit(*args, part_evidence_min=1.01, **fast)  # an agreement is at most 1: always held
+    ev = held.stages["object"]["part_evidence"]
+    assert held.success and ev["held"] and 0.0 < ev["agreement"] <= 1.0 and "joint" in held.stages
+    assert held.part_states == pytest.approx(common)
+    free = sqfit.fit(*args, part_evidence_min=0.0, **fast)
+    assert "part_evidence" not in free.stages["object"]
+    assert max(abs(free.part_states[n] - common[n]) for n in common) > 1e-3
+    kept = sqfit.fit(*args, part_evidence_min=ev["agreement"] - 0.01, **fast)
+    assert not kept.stages["object"]["part_evidence"]["held"]
+    assert kept.part_states == pytest.approx(free.part_states)
+    assert "part_evidence" not in sqfit.fit(*args, variant="rigid", part_evidence_min=1.01, **fast).stages["object"]
+    parts = {k.split("/", 1)[1]: m for k, m in s.gt_masks["parts"].items() if k.startswith("object/")}
+    oracle = sqfit.fit(s.image, {**s.masks, "parts": parts}, "drawer", s.keypoints, s.camera,
+                       variant="oracle_parts", part_evidence_min=1.01, **fast)
+    assert "part_evidence" not in oracle.stages["object"]
+
+
 def test_part_seams_and_the_edges_inside_the_object_mask():
     """Seams are where two parts meet (not the outline); the image's edges
     are looked for inside the object mask, away from its outline and from

@@ -64,7 +64,7 @@ def fit_joint(h, ph, t, po, obs, options, search):
     holds = conditions(obs, options, t, ph is not None, labels, regression)
     uses = recipes.active_terms(stage, holds, options.weights)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
-    if not options.flags.rigid:
+    if not options.flags.rigid and not (search is not None and search.parts_held):
         obj_free |= {f"{p.name}.q" for p in t.leaves}
     Qo = free_params(po, obj_free)
     Qh = free_params(ph, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"}) if ph is not None else None

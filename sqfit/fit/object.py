@@ -289,11 +289,49 @@ def fit_object(t, obs, options, ph=None):
     turn = None
     if options.turn_check:
         best_v, best_z, turn = turn_check(search, best_v, best_z, obs, options)
+    held = parts_evidence(search, best_z, obs, options)
+    if held is not None and held["held"]:
+        best_v, best_z = hold_parts(search, best_z, steps, options)
     P, info, search = _finish(search, best_v, best_z, options, t0, len(hyps), regression)
     info["iuv_proxy"] = bool(use_proxy)
+    if held is not None:
+        info["part_evidence"] = held
+    search.parts_held = bool(held and held["held"])
     if turn is not None:
         info["turn"] = turn
     return P, info, search
+
+
+def parts_evidence(search, z, obs, options):
+    """Whether the image's edges support the part layout of the search's
+    best ``z``: :func:`~sqfit.observe.maps.proxy_agreement`, the share of
+    its rendered part labels that the IUV proxy seeded by them keeps.  A
+    hypothesis whose part boundaries lie where the image has no seams (an
+    object turned over or the wrong side up, often) loses much of its
+    layout to the watershed, and its part states are then no evidence.
+    Returns ``{"agreement": a, "held": a < part_evidence_min}``, or None
+    when the gate is off (``part_evidence_min`` 0), the object has no moving
+    parts, its parts are held anyway (variant rigid), its part labels are
+    given (part masks) or already the proxy's (variant iuv), or it renders
+    nothing inside its mask."""
+    from ..observe.maps import image_edges, proxy_agreement
+
+    if (options.part_evidence_min <= 0 or search.space.rigid or not search.t.leaves
+            or search.part_labels is not None):
+        return None
+    a = proxy_agreement(image_edges(obs.image), obs.masks["object"], search.render(z), options.proxy_erode_px)
+    return None if a is None else {"agreement": a, "held": a < options.part_evidence_min}
+
+
+def hold_parts(search, z, steps, options):
+    """``z`` with its leaves at their common states, its rotation,
+    translation and size refined again (``search_evals`` // 2); ``(loss, z)``."""
+    sp = search.space
+    z = np.array(z, float)
+    z[9:] = [search.t.part(n).joint.common for n in sp.leaves]
+    z, loss = search.optimise(z, sp.indices("rotation", "translation", "depth", "log_scale"),
+                              options.search_evals // 2, steps)
+    return loss, z
 
 
 def turn_check(search, loss, z, obs, options):

@@ -160,6 +160,7 @@ class ObjectSearch:
         self.evals = 0
         self.regression = None  # the regressor's estimate, when the fit uses it
         self.contact = None  # the contact probabilities (sqfit.fit.contact)
+        self.parts_held = False  # the leaves held at their common states (sqfit.fit.object.parts_evidence)
 
     @property
     def part_labels(self):

@@ -74,6 +74,29 @@ def iuv_proxy_labels(edges, object_mask, expected, erode_px=3):
     return watershed(edges, markers, mask=m).astype(np.int32)
 
 
+def proxy_agreement(edges, object_mask, layout, erode_px=3):
+    """How much of a hypothesis' part layout the image's edges keep: the
+    share of ``layout``'s labelled pixels (>= 1) inside ``object_mask``
+    whose label the IUV proxy (:func:`iuv_proxy_labels` on ``edges``, seeded
+    by ``layout``) leaves as it is; None without such pixels.  Near 1 when
+    the image has seams where the layout has part boundaries, lower as the
+    watershed moves them elsewhere (it moves a boundary at most
+    ``erode_px`` pixels).
+
+    >>> edges = np.zeros((20, 40)); edges[:, 20] = 1.0  # the image's seam
+    >>> mask = np.ones((20, 40), bool)
+    >>> split = lambda x: np.where(np.arange(40)[None, :] < x, 1, 2).repeat(20, 0)
+    >>> proxy_agreement(edges, mask, split(20), 3), proxy_agreement(edges, mask, split(23), 3)
+    (1.0, 0.95)
+    """
+    m = np.asarray(object_mask, bool)
+    scored = m & (np.asarray(layout) > 0)
+    if not scored.any():
+        return None
+    labels = iuv_proxy_labels(edges, m, layout, erode_px)
+    return float(np.mean(labels[scored] == np.asarray(layout)[scored]))
+
+
 def bounding_slices(mask, pad=0):
     """``(rows, cols)`` slices of the bounding box of ``mask``'s pixels grown
     by ``pad`` and clipped to the image (the first pixel for an empty mask).
