@@ -157,8 +157,9 @@ class FitOptions:
     shading_step: int = 2  # the shading term renders faces on a grid this many pixels coarser (at 256 px)
     shading_margin_px: int = 2  # ... and leaves out object pixels this near the human mask (at 256 px)
     proxy_erode_px: int = 3  # the IUV proxy's seeds: each part's expected region eroded by this
-    part_evidence_min: float = 0.9  # the leaves are held at their common states when the IUV proxy keeps less than
-    #: this share of the search's own part layout (its image edges disagree with the hypothesis; 0: never)
+    # the leaves are held at their common states when the IUV proxy keeps less than this share of the
+    # search's best part layout: the image's edges do not support the hypothesis' parts (0: off, the default)
+    part_evidence_min: float = 0.0
     reach_m: float = 0.25  # the reach term is zero within this distance of a wrist ...
     reach_scale_m: float = 0.2  # ... and grows by one per this many metres beyond
     near_factor: float = 2.0  # near: within this many times the category's median wrist distance
