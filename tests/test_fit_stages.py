@@ -520,6 +520,8 @@ def test_parts_the_image_edges_do_not_support_are_held_at_their_common_states():
     oracle = sqfit.fit(s.image, {**s.masks, "parts": parts}, "drawer", s.keypoints, s.camera,
                        variant="oracle_parts", part_evidence_min=1.01, **fast)
     assert "part_evidence" not in oracle.stages["object"]
+    with pytest.raises(ValueError, match="part_evidence_min"):
+        FitOptions(part_evidence_min=-0.5)
 
 
 def test_part_seams_and_the_edges_inside_the_object_mask():

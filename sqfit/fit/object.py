@@ -307,8 +307,9 @@ def parts_evidence(search, z, obs, options):
     best ``z``: :func:`~sqfit.observe.maps.proxy_agreement`, the share of
     its rendered part labels that the IUV proxy seeded by them keeps.  A
     hypothesis whose part boundaries lie where the image has no seams (an
-    object turned over or the wrong side up, often) loses much of its
-    layout to the watershed, and its part states are then no evidence.
+    object turned over or the wrong side up, often) loses more of its
+    layout to the watershed; so does a right one whose seams are faint,
+    which is why the gate is off by default (docs/results.md).
     Returns ``{"agreement": a, "held": a < part_evidence_min}``, or None
     when the gate is off (``part_evidence_min`` 0), the object has no moving
     parts, its parts are held anyway (variant rigid), its part labels are

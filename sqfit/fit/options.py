@@ -173,6 +173,8 @@ class FitOptions:
             raise ValueError(f"edge_detector must be 'canny' or 'dark_lines', got {self.edge_detector!r}")
         if self.reach_hands not in ("nearer", "each"):
             raise ValueError(f"reach_hands must be 'nearer' or 'each', got {self.reach_hands!r}")
+        if not self.part_evidence_min >= 0:
+            raise ValueError(f"part_evidence_min must be 0 (off) or a share above it, got {self.part_evidence_min!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         for name in self.postures:
