@@ -14,6 +14,12 @@ part's, for
 - ``proxy (dark lines)``: the same watershed on
   :func:`sqfit.observe.maps.dark_line_strength` (the gaps between parts).
 
+It also prints how well the one figure the fit can see,
+:func:`sqfit.observe.maps.proxy_agreement` (the share of the rendered
+layout the Sobel proxy keeps, what the parts' evidence gate thresholds),
+follows the rendered layout's agreement with the truth: their correlation
+over the scenes.
+
 The figures say whether the proxy's segmentation carries information that
 the hypothesis does not; they are label agreements, not fit errors.  With
 ``--compare``, the scenes are split into bands of the Sobel proxy's
@@ -31,7 +37,7 @@ from part_scores import scores
 from sqfit.datasets.format import read_sample
 from sqfit.evaluation.report import read_results
 from sqfit.fit.result import FitResult
-from sqfit.observe.maps import dark_line_strength, image_edges, iuv_proxy_labels
+from sqfit.observe.maps import dark_line_strength, image_edges, iuv_proxy_labels, proxy_agreement
 from sqfit.render.fast import render_labels
 
 COLUMNS = ("rendered", "proxy (sobel)", "proxy (dark lines)")
@@ -39,7 +45,8 @@ BANDS = ((0.0, 0.8), (0.8, 0.95), (0.95, 1.01))
 
 
 def agreements(sample, result, erode_px=3):
-    """The three label agreements of one scene, or None when it has one
+    """The three label agreements of one scene and its
+    :func:`~sqfit.observe.maps.proxy_agreement`, or None when it has one
     part or fewer than 50 scored pixels."""
     names = list(sample.gt["iuv_index"]["object"])
     if len(names) < 2:
@@ -53,9 +60,11 @@ def agreements(sample, result, erode_px=3):
     layout = render_labels([(2, [result.object.primitives[n] for n in names])], sample.camera)
     kernel = 2 * round(5 * max(sample.image.shape[:2]) / 256 / 2 - 0.5) + 1
     mask = sample.masks["object"]
-    labels = [layout, iuv_proxy_labels(image_edges(sample.image), mask, layout, erode_px),
+    edges = image_edges(sample.image)
+    labels = [layout, iuv_proxy_labels(edges, mask, layout, erode_px),
               iuv_proxy_labels(dark_line_strength(sample.image, kernel), mask, layout, erode_px)]
-    return [float(np.mean(lab[scored] == truth[scored])) for lab in labels]
+    seen = proxy_agreement(edges, mask, layout, erode_px)
+    return [float(np.mean(lab[scored] == truth[scored])) for lab in labels] + [seen]
 
 
 def compare(dataset, rows, folders):
@@ -86,7 +95,7 @@ def main():
         if rec["ok"] and d.get("success") and d.get("object"):
             a = agreements(read_sample(Path(args.dataset) / "samples" / d["id"]), FitResult.from_dict(d),
                            args.erode)
-            if a is not None:
+            if a is not None and a[-1] is not None:
                 rows[d["id"]] = a
     if not rows:
         raise SystemExit(f"no fitted scene with a multi-part object in {args.results}")
@@ -97,6 +106,8 @@ def main():
         better, worse = (a[:, j] > a[:, 0] + 0.01).mean(), (a[:, j] < a[:, 0] - 0.01).mean()
         print(f"| {name} | {a[:, j].mean():.3f} | {np.median(a[:, j]):.3f} | "
               + (f"{better:.2f} | {worse:.2f} |" if j else " |  |"))
+    print(f"\nthe proxy's agreement with the rendered layout (what the fit sees): mean {a[:, 3].mean():.3f}; "
+          f"its correlation with the rendered layout's agreement with the truth {np.corrcoef(a[:, 3], a[:, 0])[0, 1]:.2f}")
     print("\nwhere the Sobel proxy loses most against the rendered layout:")
     for sid in sorted(rows, key=lambda k: rows[k][1] - rows[k][0])[: args.worst]:
         print(f"  {sid}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(COLUMNS, rows[sid])))

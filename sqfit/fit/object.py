@@ -289,14 +289,14 @@ def fit_object(t, obs, options, ph=None):
     turn = None
     if options.turn_check:
         best_v, best_z, turn = turn_check(search, best_v, best_z, obs, options)
-    held = parts_evidence(search, best_z, obs, options)
-    if held is not None and held["held"]:
+    evidence = parts_evidence(search, best_z, obs, options)
+    search.parts_held = bool(evidence and evidence["held"])
+    if search.parts_held:
         best_v, best_z = hold_parts(search, best_z, steps, options)
     P, info, search = _finish(search, best_v, best_z, options, t0, len(hyps), regression)
     info["iuv_proxy"] = bool(use_proxy)
-    if held is not None:
-        info["part_evidence"] = held
-    search.parts_held = bool(held and held["held"])
+    if evidence is not None:
+        info["part_evidence"] = evidence
     if turn is not None:
         info["turn"] = turn
     return P, info, search
