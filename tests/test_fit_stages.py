@@ -686,3 +686,75 @@ def test_a_human_mask_that_lost_most_of_the_person_is_not_trusted():
     trusted, _, tv = _human_depth_error(s, cut, human_mask_min_share=0.0)
     assert any(k.startswith("human_silhouette") for k in tv)
     assert err + 0.05 < trusted  # the sliver, trusted, sends the person farther off its true depth
+
+
+def _tilted(P, rad):
+    """``P`` turned ``rad`` about the camera's x axis, about its pelvis."""
+    Q = P.copy()
+    R = matrix_from_axis_angle([rad, 0, 0]) @ matrix_from_axis_angle([Q[f"rot_{a}"].value for a in "xyz"])
+    for a, v in zip("xyz", axis_angle_from_matrix(R)):
+        Q.set(f"rot_{a}", float(v))
+    return Q
+
+
+def test_upright_stage_turns_a_tilted_person_to_the_objects_up_and_keeps_it():
+    """A standing person at a fridge, exact keypoints: from the true pose
+    tilted 30 degrees toward the camera, stages upright_pose and upright_mask with the true
+    up axis brings the person's up axis back within a few degrees and is
+    kept (its cost is below the tilted person's); with the up axis of the
+    tilted person itself nothing pulls it upright, and the refit stays
+    near the tilt it was given."""
+    from sqfit.fit.human import upright_human
+
+    s = make_scene("refrigerator", 1, 77, 160)
+    kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+    obs = check_inputs(s.image, {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}, "refrigerator", kp,
+                       s.camera)
+    h = sqfit.load_template("human")
+    truth = human_pose(s)
+    up = matrix_from_axis_angle([truth[f"rot_{a}"].value for a in "xyz"])[:, 1]
+    tilted = _tilted(truth, math.radians(30))
+    opts = FitOptions(postures=("standing",), upright=True)
+
+    def up_error(Q, target):
+        got = matrix_from_axis_angle([Q[f"rot_{a}"].value for a in "xyz"])[:, 1]
+        return math.degrees(math.acos(np.clip(got @ target, -1, 1)))
+
+    Q, info, terms = upright_human(h, obs, opts, tilted, "standing", up)
+    assert up_error(tilted, up) > 29
+    assert up_error(Q, up) < 5
+    assert info["kept"] and info["cost"] < info["cost_before"]
+    assert "up_to_object" in terms and info["posture"] == "standing"
+    own = matrix_from_axis_angle([tilted[f"rot_{a}"].value for a in "xyz"])[:, 1]
+    Q2, info2, _ = upright_human(h, obs, opts, tilted, "standing", own)
+    assert up_error(Q2, own) < 10
+
+
+def test_upright_stage_runs_only_when_the_up_axes_disagree():
+    """On a floor-standing category the pipeline records the angle between
+    the person's and the searched object's up axes; the stage runs at a
+    threshold below it and not above it, and not at all when switched off
+    (the default) or for a carried object.  A threshold outside 0-180
+    degrees is refused."""
+    s = make_scene("refrigerator", 1, 77, 160)
+    kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+    fast = dict(search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15, joint_stage=False,
+                upright=True)
+    masks = {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, **fast)
+    rec = r.stages["upright"]
+    assert rec["angle"] >= 0 and "kept" in rec and rec["posture_before"]
+    assert r.stages["human"]["posture"] == (rec["posture"] if rec["kept"] else rec["posture_before"])
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=180.0, **fast)
+    assert set(r.stages["upright"]) == {"angle"}
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, **{**fast, "upright": False})
+    assert "upright" not in r.stages
+    assert not FitOptions().upright  # off by default (docs/fitting.md)
+    b = make_scene("book", 1, 77, 160)
+    assert not stands_on_floor(sqfit.load_template("book"))
+    kpb = np.c_[np.asarray(b.gt["human"]["keypoints_2d"]), np.ones(17)]
+    r = sqfit.fit(b.image, {"human": b.gt_masks["human"], "object": b.gt_masks["object"]}, "book", kpb, b.camera,
+                  upright_min_deg=0.0, **fast)
+    assert "upright" not in r.stages
+    with pytest.raises(ValueError, match="upright_min_deg"):
+        FitOptions(upright_min_deg=-1.0)

@@ -444,6 +444,21 @@ def test_shared_up_term_alone_tilts_an_object_onto_the_persons_floor():
     assert np.degrees(np.arccos(np.clip(R[:, 1] @ R_h[:, 1], -1, 1))) < 0.05
 
 
+def test_up_to_object_term_alone_turns_a_tilted_person_to_the_objects_up():
+    from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
+
+    R_o = matrix_from_axis_angle([np.pi + 0.3, 0, 0])  # a fridge, camera looking down 0.3 rad
+    up = R_o[:, 1]
+    tilted = matrix_from_axis_angle([0.5, 0.0, 0.1]) @ R_o  # a person fitted 30 degrees off it
+    assert np.allclose(terms.up_residuals(R_o, up), 0)
+    r = np.asarray(terms.up_residuals(tilted, up))
+    assert r @ r == pytest.approx(2 - 2 * tilted[:, 1] @ up)  # 2 - 2 cos of the angle
+    assert np.allclose(terms.shared_up_residuals(tilted, R_o), r)  # one formula for both terms
+    R, prob = _solve_rotation(lambda R: {"up": (1.0, terms.up_residuals(R, up))}, axis_angle_from_matrix(tilted))
+    assert prob.terms(axis_angle_from_matrix(tilted))["up"] > 0.1
+    assert np.degrees(np.arccos(np.clip(R[:, 1] @ up, -1, 1))) < 0.05
+
+
 def test_dense_evaluator_matches_casadi_and_keeps_threads_apart():
     from concurrent.futures import ThreadPoolExecutor
 

@@ -33,6 +33,7 @@ class StageEvidence:
     template: object = None  # the object's template (the part prior)
     contact: dict | None = None  # the search's contact probabilities (sqfit.fit.contact)
     posture: str = "standing"  # the pose prior's posture (sqfit.templates.postures)
+    object_up: np.ndarray | None = None  # stages upright_pose and upright_mask: the searched object's up axis (camera frame)
 
     def allowed(self):
         """Where a model sample may project: the human or the object mask."""
@@ -124,6 +125,7 @@ _PROVIDERS = {
     "floor_local": _floor_local,
     "contact_p": lambda ev: {"contact_p": _contact_gates(ev)},
     "pose_mean": lambda ev: {"pose_mean": pose_mean(ev.posture)},
+    "object_up": lambda ev: {"object_up": np.asarray(ev.object_up, float)},
     "hand_wrists": lambda ev: handle_inputs(ev.obs, ev.options, _contact(ev)),
     "regressor_parts": lambda ev: {"regressor_parts": part_estimates(ev.template, ev.regression, ev.options)},
 }
@@ -163,15 +165,19 @@ def maps(names, ev):
     return out
 
 
-def conditions(obs, options, template, human_fitted, part_labels=None, regression=None, human_mask_share=None):
+def conditions(obs, options, template, human_fitted, part_labels=None, regression=None, human_mask_share=None,
+               object_up=None):
     """``holds(name) -> bool`` for the table's conditions on this image
     (each computed when asked); ``human_mask_share`` is
     :func:`sqfit.fit.human.human_mask_share` of the pose stage's fit (None:
-    not measured, the mask is trusted)."""
+    not measured, the mask is trusted); ``object_up`` the searched object's
+    up axis (stages upright_pose and upright_mask)."""
     stats = hoi_statistics().get(template.name) if template is not None else None
     flags = options.flags
     tests = {
         "human": lambda: human_fitted,
+        "object_up": lambda: object_up is not None,
+        "upright": lambda: options.upright,
         "keypoints": lambda: obs.keypoints is not None,
         "human_mask": lambda: "human" in obs.masks,
         "human_mask_agrees": lambda: human_mask_share is None or human_mask_share >= options.human_mask_min_share,

@@ -134,13 +134,13 @@ def in_posture(Q, h, name):
     return R
 
 
-def pose_stage(h, obs, options, stage, uses, candidates, info):
-    """Stage human_pose: each candidate ``Q`` (the best orientations) in
-    each of ``options.postures``, the prior at that posture; every pair is
-    solved ``posture_screen_nfev`` evaluations, the best two are finished.
+def pose_stage(h, obs, options, stage, uses, candidates, info, object_up=None):
+    """Stage human_pose (or upright_pose, with the object's ``object_up``):
+    each candidate ``Q`` (the best orientations) in each of
+    ``options.postures``, the prior at that posture; every pair is solved
+    ``posture_screen_nfev`` evaluations, the best two are finished.
     Returns ``(posture, (Q, info, term values))`` of the lowest cost."""
-    problems = {name: human_problem(h, stage, candidates[0], uses,
-                                    evidence.StageEvidence(obs, options, stage, posture=name))
+    problems = {name: posture_problem(h, obs, options, stage, uses, candidates[0], name, object_up)
                 for name in options.postures}
     pairs = [(name, in_posture(Q, h, name)) for Q in candidates for name in options.postures]
 
@@ -153,6 +153,14 @@ def pose_stage(h, obs, options, stage, uses, candidates, info):
         pairs = [(name, s[0]) for name, s in screened[:2]]
     solved = [(name, _solve(problems[name], Q, getattr(options, stage.budget), info)) for name, Q in pairs]
     return min(solved, key=cost)
+
+
+def posture_problem(h, obs, options, stage, uses, Q, name, object_up=None):
+    """The problem of a human ``stage`` on ``Q`` with the pose prior at the
+    posture ``name`` (and the object's up axis ``object_up``, stage
+    upright_pose and upright_mask)."""
+    return human_problem(h, stage, Q, uses, evidence.StageEvidence(obs, options, stage, posture=name,
+                                                                   object_up=object_up))
 
 
 def human_mask_share(h, P, obs):
@@ -172,16 +180,21 @@ def human_mask_share(h, P, obs):
     return float(np.count_nonzero(obs.masks["human"]) / n) if n else None
 
 
-def _stage_conditions(h, stage, best, obs, options, info):
-    """The table's conditions for a human stage; before the mask stage, with
+def _stage_conditions(h, stage, best, obs, options, info, object_up=None):
+    """The table's conditions for a human stage; before a mask stage, with
     the human mask's share of the body fitted so far (recorded in ``info``
     with whether the stage runs)."""
-    if stage.name != "human_mask" or best is None:
-        return conditions(obs, options, None, False)
+    if "human_mask_agrees" not in stage.when or best is None:
+        return conditions(obs, options, None, False, object_up=object_up)
     share = info["human_mask_share"] = human_mask_share(h, best[0], obs)
-    holds = conditions(obs, options, None, False, human_mask_share=share)
+    holds = conditions(obs, options, None, False, human_mask_share=share, object_up=object_up)
     info["human_mask_stage"] = all(holds(c) for c in stage.when)
     return holds
+
+
+#: Stage conditions that the pipeline checks before the person's stages
+#: run again (:func:`upright_human`), not the stages themselves.
+_FITTED = ("human", "object_mask", "stands_on_floor", "object_optimised")
 
 
 def fit_human(h, obs, options):
@@ -199,31 +212,36 @@ def fit_human(h, obs, options):
         return P, info, {}
     starts = orientation_starts(h, P, obs, options, info)
     Q, inf, tv = _body_stages(h, obs, options, info, [Q for _, _, Q in starts[:2]])
+    info.pop("last", None)
     check_depth(Q, "human", options)
     info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
     return Q, info, tv
 
 
-def _body_stages(h, obs, options, info, starts, posture=None):
-    """Stages human_pose and human_mask from the parameter sets ``starts``:
-    the posture screen (:func:`pose_stage`), or with ``posture`` given, that
-    posture's prior from the first start.  Returns ``(Q, info, term values)``."""
+def _body_stages(h, obs, options, info, starts, posture=None, object_up=None, names=("human_pose", "human_mask")):
+    """Stages ``names`` (human_pose and human_mask, or upright_pose and
+    upright_mask with ``object_up``) from the parameter sets ``starts``: the
+    posture screen (:func:`pose_stage`), or with ``posture`` given, that
+    posture's prior from the first start.  Returns ``(Q, info, term
+    values)``; ``info["last"]`` holds the last stage run and its terms."""
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)}
     best = None
     if posture is not None:
         info["posture"] = posture
-    for name in ("human_pose", "human_mask"):
+    for name in names:
         stage = recipes.stage(name)
-        holds = _stage_conditions(h, stage, best, obs, options, info)
-        if not all(holds(c) for c in stage.when):
+        holds = _stage_conditions(h, stage, best, obs, options, info, object_up)
+        if not all(holds(c) for c in stage.when if c not in _FITTED):
             continue
         uses = recipes.active_terms(stage, holds, options.weights)
-        if stage.starts == "best_orientations" and posture is None:
-            info["posture"], best = pose_stage(h, obs, options, stage, uses, [free_params(Q, free) for Q in starts], info)
+        info["last"] = (stage, uses)
+        if stage.starts in ("best_orientations", "upright") and posture is None:
+            info["posture"], best = pose_stage(h, obs, options, stage, uses, [free_params(Q, free) for Q in starts],
+                                               info, object_up)
             continue
         Q = free_params(starts[0] if best is None else best[0], free)
-        prob = human_problem(h, stage, Q, uses, evidence.StageEvidence(obs, options, stage, posture=info["posture"]))
-        best = _solve(prob, Q, getattr(options, stage.budget), info)
+        best = _solve(posture_problem(h, obs, options, stage, uses, Q, info["posture"], object_up), Q,
+                      getattr(options, stage.budget), info)
     restore_vary(best[0], h)
     return best
 
@@ -238,5 +256,46 @@ def refine_human(h, obs, options, P, posture):
         raise ValueError("obs must hold keypoints: the person's stages fit them")
     info = {"evaluations": 0}
     Q, inf, _ = _body_stages(h, obs, options, info, [P], posture=posture)
+    info.pop("last", None)
     info.update(success=inf["success"], message=inf["message"])
     return Q, info
+
+
+def turned_up(Q, up):
+    """A copy of ``Q`` turned about its root (the pelvis) by the smallest
+    rotation that takes its up axis to the unit vector ``up``."""
+    from .context import root_matrix
+
+    R = root_matrix(Q.values())
+    axis = np.cross(R[:, 1], up)
+    s = float(np.linalg.norm(axis))
+    out = Q.copy()
+    if s > 1e-9:
+        R = matrix_from_axis_angle(axis / s * math.atan2(s, float(R[:, 1] @ up))) @ R
+        for ax, v in zip("xyz", axis_angle_from_matrix(R)):
+            out.set(f"rot_{ax}", float(v))
+    return out
+
+
+def upright_human(h, obs, options, P, posture_before, up):
+    """Stages upright_pose and upright_mask: the person ``P`` (fitted in
+    ``posture_before``) again, turned about the pelvis to the unit vector
+    ``up`` (a floor-standing object's up axis, camera frame) and drawn
+    toward it by the term ``up_to_object``, through the posture screen.
+    Returns ``(params, info, term values)``; ``info["kept"]`` says whether
+    its cost is lower than ``P``'s on the last stage's problem
+    (``info["cost_before"]``), the person and the object standing on one
+    floor being the premise of both."""
+    t0 = time.perf_counter()
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    Q0 = free_params(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)})
+    info = {"evaluations": 0}
+    Q, inf, tv = _body_stages(h, obs, options, info, [turned_up(Q0, up)], object_up=up,
+                              names=("upright_pose", "upright_mask"))
+    stage, uses = info.pop("last")
+    before = posture_problem(h, obs, options, stage, uses, Q0, posture_before, up)
+    info["cost_before"] = float(sum(before.terms(Q0.vector()).values()))
+    info["cost"] = float(sum(tv.values()))
+    info.update(posture_before=posture_before, kept=info["cost"] < info["cost_before"], success=inf["success"],
+                seconds=time.perf_counter() - t0)
+    return Q, info, tv

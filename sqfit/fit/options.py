@@ -105,6 +105,8 @@ class FitOptions:
     part_prior_min_spread: float = 0.05  # floor of the regressor's part-state spread (fraction of the range)
     regressor_min_yaws: int = 4  # ... and at least this many
     joint_stage: bool = True  # refine human and object together after the object search
+    upright: bool = False  # stages upright_pose, upright_mask: the person again toward a floor-standing object's up axis ...
+    upright_min_deg: float = 10.0  # ... when the two up axes are this many degrees apart or more
     # the search's initial steps per parameter group: rotation vector, image-plane
     # translation, depth (metres), log scale, joint values (radians or metres)
     search_steps_coarse: tuple = (("rotation", 0.1), ("translation", 0.05), ("depth", 0.2), ("log_scale", 0.1),
@@ -175,6 +177,8 @@ class FitOptions:
             raise ValueError(f"reach_hands must be 'nearer' or 'each', got {self.reach_hands!r}")
         if not self.part_evidence_min >= 0:
             raise ValueError(f"part_evidence_min must be 0 (off) or a share above it, got {self.part_evidence_min!r}")
+        if not 0.0 <= self.upright_min_deg <= 180.0:
+            raise ValueError(f"upright_min_deg must be an angle from 0 to 180 degrees, got {self.upright_min_deg!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         for name in self.postures:

@@ -61,6 +61,10 @@ def _object_and_joint(h, ph, t, obs, options, result):
     proxy)``: the kept human and object, the mask guard's candidates
     (preferred first) and whether the IUV proxy's labels took part."""
     po, info, search = fit_object(t, obs, options, ph)
+    upright = _upright(h, ph, t, po, obs, options, result)
+    if upright is not None:  # the object is searched again from the person kept
+        ph = upright
+        po, info, search = fit_object(t, obs, options, ph)
     result.stages["object"] = info
     if search.contact is not None:
         result.stages["object"]["contact"] = search.contact
@@ -70,6 +74,32 @@ def _object_and_joint(h, ph, t, obs, options, result):
         ph, po = _joint(h, ph, t, po, obs, options, search, result)
         candidates = [po] + [c for c in candidates if c is not po]
     return ph, po, candidates, bool(info.get("iuv_proxy"))
+
+
+def _upright(h, ph, t, po, obs, options, result):
+    """Stages upright_pose and upright_mask, when their conditions hold and
+    the person's and the searched object's up axes are ``upright_min_deg``
+    or more apart: :func:`~sqfit.fit.human.upright_human`.  Records
+    ``result.stages["upright"]`` (the angle, and when the stages ran, the
+    postures, costs and whether the new person was kept); returns the
+    person kept, or None when the person stays as it was."""
+    from .context import root_matrix
+    from .human import upright_human
+
+    if not _runs("upright_pose", obs, options, t, ph):
+        return None
+    up_h, up_o = root_matrix(ph.values())[:, 1], root_matrix(po.values())[:, 1]
+    record = result.stages["upright"] = {"angle": float(np.degrees(np.arccos(np.clip(up_h @ up_o, -1.0, 1.0))))}
+    if record["angle"] < options.upright_min_deg:
+        return None
+    human = result.stages["human"]
+    Q, info, tv = upright_human(h, obs, options, ph, human.get("posture", "standing"), up_o)
+    record.update(info)
+    if not info["kept"]:
+        return None
+    human["posture"] = info["posture"]
+    result.terms.update({f"human/{k}": v for k, v in tv.items()})
+    return Q
 
 
 def _fails_on_a_tiny_object_mask(result, obs, options):

@@ -24,7 +24,14 @@ The stages run in the order of :data:`STAGES`
    the learned-free IUV proxy re-segments the mask between rounds.
    Variant ``regressor_only`` places the regressor's estimate on the mask
    instead and stops there.
-5. ``joint``: the object with the person's root, kept only if it does not
+5. ``upright_pose`` and ``upright_mask`` (off by default,
+   ``FitOptions.upright``): for a floor-standing object
+   whose up axis is ``upright_min_deg`` or more from the person's, the
+   person's two stages again, turned to the object's up axis and drawn
+   toward it, in every posture; kept if the cost (the person's terms and
+   the shared up axis) is lower than the person's before, and then the
+   object is searched again from it.
+6. ``joint``: the object with the person's root, kept only if it does not
    explain the image clearly worse than the search.
 """
 
@@ -63,14 +70,17 @@ class Stage:
     starts : str
         Where it starts: "body_yaws" (four body orientations),
         "best_orientations" (the two best of the previous stage),
-        "previous" (the previous stage's solution) or "hypotheses"
-        (rotation hypotheses about the up axis).
+        "previous" (the previous stage's solution), "hypotheses"
+        (rotation hypotheses about the up axis) or "upright" (the person
+        turned to the object's up axis, in each posture).
     keypoints : str
         Which detections the keypoint term sees ("all" or "rigid": torso
         and head) and at which scale (a Weights field).
     accept : str
-        "always", or "image_not_worse": kept only if its image loss is at
-        most ``joint_accept_ratio`` times the search's plus ``joint_accept_slack``.
+        "always"; "image_not_worse": kept only if its image loss is at
+        most ``joint_accept_ratio`` times the search's plus ``joint_accept_slack``;
+        "lower_cost": kept only if its cost is lower than that of the
+        solution it would replace, on the same problem.
     when : tuple of str
         Conditions for the stage to run at all.
     """
@@ -100,6 +110,8 @@ GROUPS = {
 #: What the conditions of :class:`Use` and :class:`Stage` test.
 CONDITIONS = {
     "human": "the person was fitted",
+    "object_up": "the object search gave a floor-standing object's up axis (stages upright_pose, upright_mask)",
+    "upright": "the person is fitted again toward a floor-standing object's up axis (FitOptions.upright)",
     "keypoints": "keypoints were given",
     "human_mask": "a human mask was given",
     "human_mask_agrees": "the human mask's area is at least human_mask_min_share of the area of the body that "
@@ -127,6 +139,9 @@ STARTS = {
     "body_yaws": "the torso's depth, four body yaws",
     "best_orientations": "the two best orientations",
     "previous": "the previous stage",
+    "upright": "the fitted person turned about the pelvis until its up axis is the searched object's, in each "
+               "posture (when the two are upright_min_deg or more apart); the object is searched again when the "
+               "person is kept",
     "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's "
                   "or wrist's); with the regressor, its most probable yaws at its elevation and the usual ones, "
                   "with its size and part states; an object that may lie flat, when no hand likely holds it, "
@@ -166,6 +181,19 @@ STAGES = (
         Use("reach", "search_contact", when=("human", "hoi", "contact_category")),
         Use("near", "search_contact", when=("human", "hoi", "watch_category")),
     ), solver="search", budget="search_evals", starts="hypotheses", when=("object_mask",)),
+    Stage("upright_pose", "human", _HUMAN_BODY, (
+        Use("keypoints", "keypoints"),
+        Use("pose_prior", "human_pose_prior_strong"),
+        Use("up_to_object", "shared_up", when=("object_up",)),
+    ), starts="upright", keypoints=("all", "keypoint_sigma_wide_px"),
+        when=("keypoints", "human", "object_mask", "stands_on_floor", "object_optimised", "upright")),
+    Stage("upright_mask", "human", _HUMAN_BODY, (
+        Use("keypoints", "keypoints"),
+        Use("pose_prior", "human_pose_prior"),
+        Use("human_silhouette", "human_silhouette"),
+        Use("human_coverage", "human_coverage", when=("human_contour",)),
+        Use("up_to_object", "shared_up", when=("object_up",)),
+    ), accept="lower_cost", when=("keypoints", "human_mask", "human_mask_agrees", "upright")),
     Stage("joint", "joint", ("object.root", "object.scale", "object.parts", "human.root_near"), (
         Use("object_silhouette", "object_silhouette"),
         Use("object_coverage", "object_coverage", when=("object_contour",)),
@@ -256,7 +284,8 @@ def describe(weights=None, options=None) -> str:
         terms = "<br>".join(f"`{u.term}` ({u.weight} = {getattr(weights, u.weight):g}"
                             + (f"; {', '.join(u.when)}" if u.when else "") + ")" for u in s.terms)
         budget = f"{s.solver}, {s.budget} = {getattr(options, s.budget)}"
-        keeps = {"always": "its solution", "image_not_worse": "its solution if the image is not explained worse"}[s.accept]
+        keeps = {"always": "its solution", "image_not_worse": "its solution if the image is not explained worse",
+                 "lower_cost": "the person, if its cost is lower than the person's before (same problem)"}[s.accept]
         rows.append(f"| `{s.name}`{' (' + ', '.join(s.when) + ')' if s.when else ''} | {', '.join(s.free)} "
                     f"| {STARTS[s.starts]} | {terms} | {budget} | {keeps} |")
     return "\n".join(rows) + "\n"

@@ -175,7 +175,15 @@ def shared_up_residuals(R_a, R_b):
     ``R_a e_y - R_b e_y`` (three residuals, about the sine of the angle
     between the two up axes)."""
     ops = ops_for(R_a, R_b)
-    return [ops.entry(R_a, k, 1) - ops.entry(R_b, k, 1) for k in range(3)]
+    return up_residuals(R_a, [ops.entry(R_b, k, 1) for k in range(3)])
+
+
+def up_residuals(R, up):
+    """A model's up axis toward the direction ``up`` (unit, camera frame):
+    ``R e_y - up``, three residuals whose squares sum to ``2 - 2 cos`` of
+    the angle between the two."""
+    ops = ops_for(R)
+    return [ops.entry(R, k, 1) - up[k] for k in range(3)]
 
 
 def hoi_residuals(kp3d, centres, R_obj, expected, gate):

@@ -61,6 +61,14 @@ def shared_up(ctx, inputs):
     return f.shared_up_residuals(ctx.human.R, ctx.object.R)
 
 
+@register("up_to_object")
+def up_to_object(ctx, inputs):
+    """The person's up axis toward a floor-standing object's (the input
+    ``object_up``, the object search's, held fixed): the two stand on one
+    floor."""
+    return f.up_residuals(ctx.human.R, inputs.array("object_up", (3,)))
+
+
 def stands_on_floor(template):
     """True for an object that stands on the person's floor (it has a support
     height and is not carried)."""
