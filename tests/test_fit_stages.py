@@ -101,7 +101,9 @@ def test_human_stage_with_a_mask_that_lost_a_chunk():
     (measured: 0.01 m against 1.24 m off).  With the seven postures both
     settings keep the chair posture for this crouching person and come
     within 0.25 m (0.19 and 0.09 m), so the comparison runs under one
-    posture."""
+    posture, and without the hands-in-front term, which moves this
+    crouching person's arms and with them the depth (the robust fit is
+    then 0.17 m off, the plain one 0.05 m): the two silhouettes alone."""
     s = make_scene("drawer", 2, 77, 160)
     kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
     mask = s.gt_masks["human"].copy()
@@ -112,7 +114,8 @@ def test_human_stage_with_a_mask_that_lost_a_chunk():
     t_gt = np.array([s.gt["human"]["parameters"][f"t{a}"] for a in "xyz"])
     err = {}
     for name, kw in (("robust", {}), ("plain", {"silhouette_sigma_px": 1e6, "human_coverage": 0.0})):
-        P, info, terms = pipeline.fit_human(h, obs, FitOptions(postures=("standing",)).with_overrides(**kw))
+        P, info, terms = pipeline.fit_human(h, obs, FitOptions(postures=("standing",)).with_overrides(hands_front=0.0,
+                                                                                                      **kw))
         err[name] = np.linalg.norm(np.array([P[f"t{a}"].value for a in "xyz"]) - t_gt)
         assert ("human_coverage" in terms) == (name == "robust")
     assert err["robust"] < err["plain"]
@@ -758,3 +761,58 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree():
     assert "upright" not in r.stages
     with pytest.raises(ValueError, match="upright_min_deg"):
         FitOptions(upright_min_deg=-1.0)
+
+
+def test_a_small_persons_priors_weigh_less_in_the_object_search():
+    """The search's priors from the person (recipes.PERSON_PLACED) weigh as
+    the square of the person's height in the image over person_prior_px, at
+    most 1: a person 10 m away at f = 250 px stands 43.75 px tall, so they
+    weigh (43.75 / 150)^2 at the default; the search's other weights, a near person's
+    priors, a fit without a person and person_prior_px 0 are left as
+    they are."""
+    from sqfit.fit.object import person_weighted
+    from sqfit.geometry.camera import Camera
+
+    s = make_scene("refrigerator", 0, 77, 256)
+    camera = Camera(np.array([[250.0, 0.0, 128.0], [0.0, 250.0, 128.0], [0.0, 0.0, 1.0]]), 256, 256)
+    obs = check_inputs(s.image, s.masks, "refrigerator", s.keypoints, camera)
+    o = FitOptions()
+    far, near = human_pose(s), human_pose(s)
+    far.set("tz", 10.0, clip=True)
+    near.set("tz", 2.5, clip=True)
+    scaled, w = person_weighted(o, obs, far)
+    assert w == pytest.approx((250 * 1.75 / 10.0 / o.person_prior_px) ** 2)
+    for name in recipes.PERSON_PLACED:
+        assert getattr(scaled.weights, name) == pytest.approx(getattr(o.weights, name) * w)
+    assert scaled.weights.search_silhouette == o.weights.search_silhouette
+    assert scaled.weights.contact == o.weights.contact  # the joint stage's are not the search's
+    assert person_weighted(o, obs, near) == (o, 1.0)
+    assert person_weighted(o, obs, None) == (o, None)
+    assert person_weighted(o.with_overrides(person_prior_px=0.0), obs, far)[1] == 1.0
+    with pytest.raises(ValueError, match="person_prior_px"):
+        FitOptions(person_prior_px=-1.0)
+
+
+def test_a_far_person_fitted_too_near_does_not_drag_a_car_door_with_it():
+    """A person 60 px tall reaching for a car door, fitted 20% nearer the
+    camera than the truth (a far person's depth is known only roughly): at
+    full weight the search's priors from the person pull the car as near,
+    with them weighed by the person's height in the image the car stays
+    within 6% of its true depth."""
+    s = make_scene("car_door", 4, 77, 160)
+    t = sqfit.load_template("car_door")
+    obs = check_inputs(s.image, s.masks, "car_door", s.keypoints, s.camera)
+    near = human_pose(s)
+    for a in ("tx", "ty", "tz"):
+        near.set(a, 0.8 * near[a].value, clip=True)
+    assert 55 < scene.person_height_px(human_pose(s), s.camera, obs.scale) < 65
+
+    def depth_ratio(px):
+        P, info, _ = object_stage.fit_object(t, obs, FitOptions(person_prior_px=px, regressor=False), near)
+        fitted = np.linalg.norm([P[a].value for a in ("tx", "ty", "tz")])
+        return fitted / np.linalg.norm([s.gt["object"]["parameters"][a] for a in ("tx", "ty", "tz")]), info
+
+    full, _ = depth_ratio(0.0)
+    weighed, info = depth_ratio(150.0)
+    assert info["person_weight"] < 0.5
+    assert full < 0.9 and abs(weighed - 1.0) < 0.06

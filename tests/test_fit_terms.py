@@ -686,3 +686,46 @@ def test_above_floor_term_alone_lifts_an_object_out_of_the_floor():
     low = min(float(np.min((np.column_stack(xyz) - p0) @ up))
               for xyz in terms.primitive_samples(t.pose_values(Q.values()).raw, coarse=True))
     assert -margin - 0.01 < low < -margin + 0.05
+
+
+def test_hands_front_term_alone_brings_a_touching_arm_forward():
+    """A right arm swung back, its wrist behind the shoulders' plane: the
+    term is positive, and a solve on it alone over the arm's joint angles
+    brings the wrist hands_front_m in front; a hand at contact probability
+    0 costs nothing."""
+    from sqfit.fit.context import HumanPose
+    from sqfit.fit.terms.interaction import hands_front
+
+    h = sqfit.load_template("human")
+    P = h.parameters()
+    P.set("tz", 3.0)
+    P.set("right_upper_arm.ry", -0.6)  # swung back from the T pose: the wrist behind the body
+
+    def ahead(values, k=1):  # the wrist's distance in front of the shoulders' plane
+        pose = HumanPose(h, values)
+        kp, f = np.asarray(pose.keypoints, float), np.asarray(pose.R, float)[:, 2]
+        return (kp[9 + k] - 0.5 * (kp[5] + kp[6])) @ f
+
+    assert ahead(P.values()) < 0.0
+    Q = P.copy()
+    arm = ("right_upper_arm.ry", "right_upper_arm.rz", "right_forearm.ry")
+    for p in list(Q):
+        Q.set(p.name, vary=p.name in arm)
+    x = ca.SX.sym("x", len(arm))
+    inputs = Inputs()
+
+    class Ctx:
+        options, human = _O, HumanPose(h, Q.values(x))
+
+    def problem(p):
+        return LeastSquares(x, {"front": (1.0, hands_front(Ctx, inputs))}, inputs).bind(contact_p=np.array(p))
+
+    prob, x0 = problem([0.0, 1.0, 1.0]), Q.vector()
+    assert prob.terms(x0)["front"] > 1.0
+    xv, _ = prob.solve(x0, *Q.bounds(), 100)
+    assert ahead(Q.updated(xv).values()) >= _O.hands_front_m - 0.005
+    assert prob.terms(xv)["front"] < 1e-4
+    assert problem([0.0, 0.0, 0.0]).terms(x0)["front"] == 0.0  # no hand touches
+    # the T pose's left wrist lies in the shoulders' plane: hands_front_m short
+    m, s = _O.hands_front_m, _O.hands_front_scale_m
+    assert problem([1.0, 0.0, 1.0]).terms(x0)["front"] == pytest.approx((m / s) ** 2)

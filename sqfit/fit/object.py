@@ -18,7 +18,8 @@ from .context import HumanPose, TermContext
 from .evidence import conditions
 from .failures import check_depth
 from .problem import NumericInputs
-from .scene import floor_from_human, hoi_statistics, human_template, part_label_map
+from .scene import (floor_from_human, hoi_statistics, human_template, part_label_map, person_height_px,
+                    person_prior_weight)
 from .search import ObjectSearch, initial_translation, rotation_hypotheses, turned
 from .terms import TERMS, sum_of_squares
 
@@ -274,6 +275,7 @@ def placed(search, regression):
 def fit_object(t, obs, options, ph=None):
     """Stage object_search; returns ``(params, info, search)``."""
     t0 = time.perf_counter()
+    options, person_weight = person_weighted(options, obs, ph)
     regression = regression_of(t, obs, options)
     obs = search_view(obs, options.search_max_px)
     search = make_search(t, obs, options, ph, regression)
@@ -295,11 +297,26 @@ def fit_object(t, obs, options, ph=None):
         best_v, best_z = hold_parts(search, best_z, steps, options)
     P, info, search = _finish(search, best_v, best_z, options, t0, len(hyps), regression)
     info["iuv_proxy"] = bool(use_proxy)
+    if person_weight is not None:
+        info["person_weight"] = person_weight
     if evidence is not None:
         info["part_evidence"] = evidence
     if turn is not None:
         info["turn"] = turn
     return P, info, search
+
+
+def person_weighted(options, obs, ph):
+    """``options`` with the search's weights of :data:`~sqfit.fit.recipes.PERSON_PLACED`
+    scaled by :func:`~sqfit.fit.scene.person_prior_weight` of the fitted
+    person ``ph``'s height in the image; returns ``(options, weight)``, the
+    weight None without a person."""
+    if ph is None:
+        return options, None
+    w = person_prior_weight(person_height_px(ph, obs.camera, obs.scale), options.person_prior_px)
+    if w >= 1.0:
+        return options, w
+    return options.with_overrides(**{n: getattr(options.weights, n) * w for n in recipes.PERSON_PLACED}), w
 
 
 def parts_evidence(search, z, obs, options):

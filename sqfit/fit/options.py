@@ -27,6 +27,7 @@ class Weights:
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
     silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the human's silhouette distances at 256 px
     human_coverage: float = 0.2  # human mask contour points away from the model, per pixel at 256 px
+    hands_front: float = 4.0  # pose and mask stages: a touching hand in front of the shoulders, per hand's contact p
     # the object search (fractions of the object mask's area, metres for the priors)
     search_silhouette: float = 1.0  # model pixels outside the object mask that the human does not hide
     search_coverage: float = 1.0  # object mask pixels the model misses
@@ -104,6 +105,8 @@ class FitOptions:
     regressor_mass: float = 0.9  # the search tries the regressor's most probable yaws until they hold this mass ...
     part_prior_min_spread: float = 0.05  # floor of the regressor's part-state spread (fraction of the range)
     regressor_min_yaws: int = 4  # ... and at least this many
+    person_prior_px: float = 150.0  # the search's priors from the person (recipes.PERSON_PLACED) weigh
+    # (person's height in the image / this)^2, at most 1; px at 256 px, 0: always 1 (scene.person_prior_weight)
     joint_stage: bool = True  # refine human and object together after the object search
     upright: bool = False  # stages upright_pose, upright_mask: the person again toward a floor-standing object's up axis ...
     upright_min_deg: float = 10.0  # ... when the two up axes are this many degrees apart or more
@@ -143,6 +146,8 @@ class FitOptions:
     contact_gap: float = 0.08  # wrist-to-object-mask gap (of the person's height) at contact probability 0.5
     contact_gap_scale: float = 0.02  # the gap's logistic scale (a hand is about a tenth of the height)
     contact_forearm: float = 0.146  # a missing wrist's elbow gap less this (of the height; 0: no elbows)
+    hands_front_m: float = 0.1  # hands_front: a touching wrist this far in front of the shoulders' plane ...
+    hands_front_scale_m: float = 0.05  # ... per this much short of it
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
     floor_margin_m: float = 0.1  # above_floor: an object may dip this far below the person's floor for free
     contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: contact's scale and reach widen by it
@@ -179,6 +184,8 @@ class FitOptions:
             raise ValueError(f"part_evidence_min must be 0 (off) or a share above it, got {self.part_evidence_min!r}")
         if not 0.0 <= self.upright_min_deg <= 180.0:
             raise ValueError(f"upright_min_deg must be an angle from 0 to 180 degrees, got {self.upright_min_deg!r}")
+        if not self.person_prior_px >= 0:
+            raise ValueError(f"person_prior_px must be 0 (off) or a height in pixels, got {self.person_prior_px!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         for name in self.postures:

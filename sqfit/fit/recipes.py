@@ -158,12 +158,14 @@ STAGES = (
     Stage("human_pose", "human", _HUMAN_BODY, (
         Use("keypoints", "keypoints"),
         Use("pose_prior", "human_pose_prior_strong"),
+        Use("hands_front", "hands_front", when=("object_mask",)),
     ), starts="best_orientations", keypoints=("all", "keypoint_sigma_wide_px"), when=("keypoints",)),
     Stage("human_mask", "human", _HUMAN_BODY, (
         Use("keypoints", "keypoints"),
         Use("pose_prior", "human_pose_prior"),
         Use("human_silhouette", "human_silhouette"),
         Use("human_coverage", "human_coverage", when=("human_contour",)),
+        Use("hands_front", "hands_front", when=("object_mask",)),
     ), when=("keypoints", "human_mask", "human_mask_agrees")),
     Stage("object_search", "object", ("object.root", "object.scale", "object.parts"), (
         Use("search_silhouette", "search_silhouette"),
@@ -222,6 +224,13 @@ STAGES = (
 #: the object mask, the search runs again with these at 0
 #: (``FitOptions.image_fallback``; :func:`sqfit.fit.pipeline.run`).
 PERSON_PRIORS = ("search_front", "search_contact", "search_handle")
+
+#: The object search's weights of terms that place the object from the
+#: fitted person's position: the person's priors and the floor under its
+#: feet.  They are scaled by :func:`sqfit.fit.scene.person_prior_weight`:
+#: a person small in the image has a depth known only roughly, and so has
+#: what it says of the object's (``FitOptions.person_prior_px``).
+PERSON_PLACED = (*PERSON_PRIORS, "search_floor")
 
 
 @dataclass(frozen=True)

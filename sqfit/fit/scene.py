@@ -9,6 +9,7 @@ from importlib import resources
 
 import numpy as np
 
+from ..geometry.constants import HUMAN_HEIGHT
 from ..templates.template import load_template
 from . import terms
 from .context import root_matrix
@@ -35,6 +36,28 @@ def floor_from_human(ph):
     up = root_matrix(ph.values()) @ np.array([0.0, 1.0, 0.0])
     pts = np.vstack([m.primitives[n].surface(terms.SAMPLE_ETA, terms.SAMPLE_OMEGA) for n in ("left_foot", "right_foot")])
     return pts[np.argmin(pts @ up)], up
+
+
+def person_height_px(ph, camera, scale=1.0):
+    """The height (pixels, divided by ``scale``) that a person of the
+    template's height standing at the fitted root's depth would have in the
+    image: ``f * HUMAN_HEIGHT / z``.  It does not depend on the posture: it
+    measures how far the person is, in the units of the keypoints' noise."""
+    f = 0.5 * (camera.K[0][0] + camera.K[1][1])
+    return float(f * HUMAN_HEIGHT / max(float(ph.values()["tz"]), 1e-6) / scale)
+
+
+def person_prior_weight(height_px, reference_px):
+    """The weight of the object search's priors from the person
+    (:data:`~sqfit.fit.recipes.PERSON_PLACED`) for a person ``height_px``
+    tall in the image: ``min(1, (height_px / reference_px) ** 2)``, 1 when
+    ``reference_px`` is 0.  A fitted person's depth comes from the keypoints'
+    spread, so its error grows as the person shrinks in the image, as the
+    inverse of the height; a prior tied to that depth weighs as its inverse
+    variance, the square of the height."""
+    if reference_px <= 0:
+        return 1.0
+    return float(min(1.0, (height_px / reference_px) ** 2))
 
 
 def keypoints_from_human(ph):

@@ -347,6 +347,19 @@ def reach_residuals(d, reach, scale):
     return [ops.maximum(d - reach, 0.0) / scale]
 
 
+def hands_front_residuals(wrist, shoulders, forward, margin, scale):
+    """A touching hand in front of the body: ``max(0, margin - (w - c) . f)
+    / scale``, ``w`` the wrist, ``c`` the midpoint of the two ``shoulders``
+    and ``f`` the body's forward axis (three numbers or CasADi expressions
+    each; metres).  Zero for a wrist ``margin`` or more in front of the
+    shoulders' plane.  A keypoint fixes the wrist in the image but not
+    whether the arm reaches forward or back; a hand on an object is in front
+    of the body."""
+    ops = ops_for(*wrist, *shoulders[0], *shoulders[1], *forward)
+    ahead = sum((wrist[k] - 0.5 * (shoulders[0][k] + shoulders[1][k])) * forward[k] for k in range(3))
+    return [ops.maximum(margin - ahead, 0.0) / scale]
+
+
 def floor_residuals(t_object, up_human, up_object, floor_point, expected_height):
     """Floor: the height (metres) of the object's root ``t_object`` above the
     floor through ``floor_point`` (under the person's feet), less the height

@@ -9,6 +9,9 @@ from ..pointwise import concat
 from . import formulas as f
 from .registry import register
 
+#: COCO indices of the left and right shoulders.
+SHOULDERS = (5, 6)
+
 
 def contact_gates(inputs):
     """The contact probabilities (left hand, right hand, either) of the
@@ -38,6 +41,19 @@ def _per_hand(ctx, inputs, formula, nearer=False):
         return f.gated_residuals(formula(ctx.wrist_distance, depth_slack(ctx)), p[2])
     return [r for k, d in enumerate(ctx.wrist_distances)
             for r in f.gated_residuals(formula(d, depth_slack(ctx, k)), p[k])]
+
+
+@register("hands_front")
+def hands_front(ctx, inputs):
+    """Each wrist at least ``hands_front_m`` in front of the shoulders'
+    plane (per ``hands_front_scale_m`` short of it), at that hand's contact
+    probability: the arm that touches reaches forward, not back."""
+    o, kp, p = ctx.options, ctx.human.keypoints, contact_gates(inputs)
+    forward = [ctx.human.R[k, 2] for k in range(3)]
+    shoulders = (kp[SHOULDERS[0]], kp[SHOULDERS[1]])
+    return [r for k, w in enumerate(ctx.human.wrists) for r in
+            f.gated_residuals(f.hands_front_residuals(w, shoulders, forward, o.hands_front_m, o.hands_front_scale_m),
+                              p[k])]
 
 
 @register("hoi")
