@@ -150,23 +150,29 @@ STARTS = {
 
 _HUMAN_BODY = ("human.root", "human.joints")
 
+#: The terms of the person's pose stage and of its mask stage, which the
+#: upright stages share with them (adding the object's up axis, and not
+#: the hands in front).
+_POSE_TERMS = (
+    Use("keypoints", "keypoints"),
+    Use("pose_prior", "human_pose_prior_strong"),
+)
+_MASK_TERMS = (
+    Use("keypoints", "keypoints"),
+    Use("pose_prior", "human_pose_prior"),
+    Use("human_silhouette", "human_silhouette"),
+    Use("human_coverage", "human_coverage", when=("human_contour",)),
+)
+_HANDS_FRONT = Use("hands_front", "hands_front", when=("object_mask",))
+_UP_TO_OBJECT = Use("up_to_object", "shared_up", when=("object_up",))
+
 STAGES = (
     Stage("human_orient", "human", ("human.root",), (
         Use("keypoints", "keypoints"),
     ), budget="max_nfev_orientation", starts="body_yaws", keypoints=("rigid", "keypoint_sigma_wide_px"),
         when=("keypoints",)),
-    Stage("human_pose", "human", _HUMAN_BODY, (
-        Use("keypoints", "keypoints"),
-        Use("pose_prior", "human_pose_prior_strong"),
-        Use("hands_front", "hands_front", when=("object_mask",)),
-    ), starts="best_orientations", keypoints=("all", "keypoint_sigma_wide_px"), when=("keypoints",)),
-    Stage("human_mask", "human", _HUMAN_BODY, (
-        Use("keypoints", "keypoints"),
-        Use("pose_prior", "human_pose_prior"),
-        Use("human_silhouette", "human_silhouette"),
-        Use("human_coverage", "human_coverage", when=("human_contour",)),
-        Use("hands_front", "hands_front", when=("object_mask",)),
-    ), when=("keypoints", "human_mask", "human_mask_agrees")),
+    Stage("human_pose", "human", _HUMAN_BODY, (*_POSE_TERMS, _HANDS_FRONT), starts="best_orientations", keypoints=("all", "keypoint_sigma_wide_px"), when=("keypoints",)),
+    Stage("human_mask", "human", _HUMAN_BODY, (*_MASK_TERMS, _HANDS_FRONT), when=("keypoints", "human_mask", "human_mask_agrees")),
     Stage("object_search", "object", ("object.root", "object.scale", "object.parts"), (
         Use("search_silhouette", "search_silhouette"),
         Use("search_coverage", "search_coverage"),
@@ -183,19 +189,9 @@ STAGES = (
         Use("reach", "search_contact", when=("human", "hoi", "contact_category")),
         Use("near", "search_contact", when=("human", "hoi", "watch_category")),
     ), solver="search", budget="search_evals", starts="hypotheses", when=("object_mask",)),
-    Stage("upright_pose", "human", _HUMAN_BODY, (
-        Use("keypoints", "keypoints"),
-        Use("pose_prior", "human_pose_prior_strong"),
-        Use("up_to_object", "shared_up", when=("object_up",)),
-    ), starts="upright", keypoints=("all", "keypoint_sigma_wide_px"),
+    Stage("upright_pose", "human", _HUMAN_BODY, (*_POSE_TERMS, _UP_TO_OBJECT), starts="upright", keypoints=("all", "keypoint_sigma_wide_px"),
         when=("keypoints", "human", "object_mask", "stands_on_floor", "object_optimised", "upright")),
-    Stage("upright_mask", "human", _HUMAN_BODY, (
-        Use("keypoints", "keypoints"),
-        Use("pose_prior", "human_pose_prior"),
-        Use("human_silhouette", "human_silhouette"),
-        Use("human_coverage", "human_coverage", when=("human_contour",)),
-        Use("up_to_object", "shared_up", when=("object_up",)),
-    ), accept="lower_cost", when=("keypoints", "human_mask", "human_mask_agrees", "upright")),
+    Stage("upright_mask", "human", _HUMAN_BODY, (*_MASK_TERMS, _UP_TO_OBJECT), accept="lower_cost", when=("keypoints", "human_mask", "human_mask_agrees", "upright")),
     Stage("joint", "joint", ("object.root", "object.scale", "object.parts", "human.root_near"), (
         Use("object_silhouette", "object_silhouette"),
         Use("object_coverage", "object_coverage", when=("object_contour",)),
