@@ -217,6 +217,27 @@ def test_human_root_sampled_with_its_keypoints():
     assert q["5%"] < r.human.params["tz"].value < q["95%"]
 
 
+def test_root_frame_keypoints_follow_a_moved_root_as_the_kinematics_do():
+    """The posterior moves only the person's root: keypoints taken once in
+    the root's frame and moved with it equal the body's kinematics at the
+    moved root, and not at another pose of the joints."""
+    from sqfit.fit.context import HumanPose, root_frame_keypoints
+
+    h = sqfit.load_template("human")
+    P = h.parameters()
+    for name, v in (("tz", 3.0), ("rot_x", 2.9), ("rot_y", 0.4), ("left_forearm.ry", -0.7), ("right_thigh.rx", -0.5)):
+        P.set(name, v)
+    local = root_frame_keypoints(h, P.values())
+    Q = P.copy()
+    for name, v in (("tx", 0.3), ("ty", -0.2), ("tz", 4.1), ("rot_x", 2.5), ("rot_y", -0.3), ("rot_z", 0.2)):
+        Q.set(name, v)
+    fast = np.asarray(HumanPose(h, Q.values(), root_keypoints=local).keypoints)
+    full = np.asarray(HumanPose(h, Q.values()).keypoints)
+    np.testing.assert_allclose(fast, full, atol=1e-9)
+    Q.set("left_forearm.ry", 0.0)  # a joint moved: the root-frame keypoints no longer hold
+    assert np.abs(fast - np.asarray(HumanPose(h, Q.values()).keypoints)).max() > 0.05
+
+
 def test_diagnostics_see_walkers_that_have_not_mixed():
     from sqfit.posterior.posterior import chain_diagnostics
 

@@ -93,16 +93,23 @@ class _Posed:
 class HumanPose(_Posed):
     """The posed human of named ``values``; ``floor_point`` (3,) fixes the
     floor under the feet (a fixed human), otherwise it moves with the root
-    through the input ``floor_local``."""
+    through the input ``floor_local``.  ``root_keypoints`` (17, 3), the
+    keypoints in the root's frame (:func:`root_frame_keypoints`), stand in
+    for the body's kinematics when only the root moves from the pose they
+    were taken at (numbers only)."""
 
-    def __init__(self, template, values, floor_point=None):
+    def __init__(self, template, values, floor_point=None, root_keypoints=None):
         self.template = template
         self.values = values
         self._floor_point = floor_point
+        self._root_keypoints = root_keypoints
 
     @cached_property
     def keypoints(self):
         """The 17 COCO keypoints, a list of (x, y, z)."""
+        if self._root_keypoints is not None:
+            t = np.array([self.values[f"t{a}"] for a in "xyz"], float)
+            return [tuple(p) for p in t + self._root_keypoints @ np.asarray(self.R, float).T]
         return terms.human_keypoints_3d(self.template, self.values)
 
     @cached_property
@@ -122,6 +129,15 @@ class HumanPose(_Posed):
         local = inputs.array("floor_local", (3,))
         p0 = ca.vertcat(*[self.values[f"t{a}"] for a in "xyz"]) + self.R @ ca.vertcat(*local)
         return [p0[k] for k in range(3)]
+
+
+def root_frame_keypoints(template, values):
+    """The 17 keypoints of the human ``template`` at named numeric ``values``
+    in its root's frame (17, 3): ``R^T (k - t)``, unchanged while only the
+    root moves."""
+    k = np.asarray(terms.human_keypoints_3d(template, values), float)
+    t = np.array([values[f"t{a}"] for a in "xyz"], float)
+    return (k - t) @ np.asarray(root_matrix(values), float)
 
 
 class ObjectPose(_Posed):

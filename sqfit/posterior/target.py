@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..fit.context import HumanPose, TermContext, root_matrix
+from ..fit.context import HumanPose, TermContext, root_frame_keypoints, root_matrix
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
 from ..fit.terms import TERMS, sum_of_squares
@@ -170,6 +170,7 @@ class _HumanRoot:
         p0, _ = floor_from_human(human)
         R0 = root_matrix(self.values)
         self.floor_local = R0.T @ (p0 - self.x0[3:])
+        self.root_keypoints = root_frame_keypoints(self.t, self.values)  # only the root moves
         sigma = options.weights.keypoint_sigma_px * obs.scale
         self.inputs = NumericInputs({"K": obs.camera.K, "px": [1.0 / obs.scale], "keypoints": obs.keypoints,
                                      "keypoints_sigma": [sigma]})
@@ -180,7 +181,7 @@ class _HumanRoot:
         for (name, _), value in zip(HUMAN_ROOT, h):
             v[name.split(".", 1)[1]] = float(value)
         floor = np.asarray(h[3:6]) + root_matrix(v) @ self.floor_local
-        return HumanPose(self.t, v, floor_point=floor)
+        return HumanPose(self.t, v, floor_point=floor, root_keypoints=self.root_keypoints)
 
     def keypoint_energy(self, pose):
         """``0.5 * sum r^2 / noise^2`` of the keypoint term."""
