@@ -570,6 +570,31 @@ def test_dark_lines_are_the_gaps_between_parts_not_the_creases():
     assert not dark_lines(image, inside, 5, 0.6).any()  # gaps at 0.55 are not darker than by 0.6
 
 
+@pytest.mark.parametrize("cat, idx", [("microwave", 1), ("dishwasher", 1)])
+def test_the_part_scan_finds_an_open_door_the_local_solver_misses(cat, idx):
+    """At the true pose, a door started shut: the local solver over the
+    part's state alone stays shut (a shut door's silhouette barely changes
+    as it starts to open), the scan over ``part_scan_states`` states finds
+    the open door within half a step of the scan's grid."""
+    from sqfit.fit.object import scan_parts
+
+    s, t, P = clean_object_scene(cat, idx)
+    search = object_search(t, s)
+    sp = search.space
+    z = sp.from_params(P)
+    k = sp.indices("joints")[0]
+    step = (sp.hi[k] - sp.lo[k]) / 4
+    assert z[k] - sp.lo[k] > 2 * step  # the truth is open
+    z0 = z.copy()
+    z0[k] = sp.lo[k]
+    local, _ = search.optimise(z0, [k], 60, sp.steps(FitOptions().search_steps))
+    assert abs(local[k] - z[k]) > 2 * step
+    assert abs(scan_parts(search, z0, 5)[k] - z[k]) < 0.5 * step
+    np.testing.assert_array_equal(scan_parts(search, z0, 0), z0)  # 0: no scan
+    with pytest.raises(ValueError, match="part_scan_states"):
+        FitOptions(part_scan_states=1)
+
+
 def test_the_turn_check_turns_a_flipped_washing_machine_back():
     """A washing machine whose person stands apart: refined, its twin turned
     half about the up axis explains the mask within ``turn_tolerance`` of

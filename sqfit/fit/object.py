@@ -221,13 +221,36 @@ def coarse_fits(search, hyps, options):
                                    sp.steps(options.search_steps_coarse))[::-1] for _, z in starts), key=lambda a: a[0])
 
 
+def scan_parts(search, z, states):
+    """``z`` with each moving part, one after the other, at the lowest-loss
+    of ``states`` values spread evenly over its range (ends included), the
+    rest held; ``z`` itself when ``states`` is 0 or nothing moves.  A local
+    solver started at one state does not cross to a door swung the other
+    way; this puts it in the basin first."""
+    sp = search.space
+    z = np.array(z, float)
+    joints = sp.indices("joints")
+    if states == 0 or not joints:
+        return z
+    best = search.loss(z)
+    for k in joints:
+        for q in np.linspace(sp.lo[k], sp.hi[k], states):
+            c = z.copy()
+            c[k] = q
+            v = search.loss(c)
+            if v < best:
+                best, z = v, c
+    return z
+
+
 def full_fits(search, candidates, options):
-    """Each ``(loss, z)`` of ``candidates`` refined over every parameter
+    """Each ``(loss, z)`` of ``candidates``, its parts scanned first
+    (:func:`scan_parts`, ``part_scan_states``), refined over every parameter
     (``search_evals`` each); returns ``(refined sorted, full indices, steps)``."""
     sp = search.space
     full, steps = sp.indices("rotation", "translation", "depth", "log_scale", "joints"), sp.steps(options.search_steps)
-    refined = sorted((search.optimise(z, full, options.search_evals, steps)[::-1] for _, z in candidates),
-                     key=lambda a: a[0])
+    refined = sorted((search.optimise(scan_parts(search, z, options.part_scan_states), full, options.search_evals,
+                                      steps)[::-1] for _, z in candidates), key=lambda a: a[0])
     return refined, full, steps
 
 

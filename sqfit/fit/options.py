@@ -98,6 +98,7 @@ class FitOptions:
     coarse_hypotheses: int = 16  # the best starts, whose translation and size are fitted ...
     search_coarse_evals: int = 20  # ... with this many NLopt evaluations each
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
+    part_scan_states: int = 5  # before that, each moving part tried at this many states over its range (0: not)
     proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage (variant iuv)
     human_flip: bool = True  # try the 180-degree flipped body orientation too
     regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
@@ -186,6 +187,8 @@ class FitOptions:
             raise ValueError(f"upright_min_deg must be an angle from 0 to 180 degrees, got {self.upright_min_deg!r}")
         if not self.person_prior_px >= 0:
             raise ValueError(f"person_prior_px must be 0 (off) or a height in pixels, got {self.person_prior_px!r}")
+        if self.part_scan_states == 1 or self.part_scan_states < 0:
+            raise ValueError(f"part_scan_states must be 0 (off) or 2 states or more, got {self.part_scan_states!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         for name in self.postures:

@@ -145,7 +145,8 @@ STARTS = {
     "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's "
                   "or wrist's); with the regressor, its most probable yaws at its elevation and the usual ones, "
                   "with its size and part states; an object that may lie flat, when no hand likely holds it, "
-                  "also lying on each rest face",
+                  "also lying on each rest face; the parts of each one refined fully scanned over their range "
+                  "first (part_scan_states)",
 }
 
 _HUMAN_BODY = ("human.root", "human.joints")
