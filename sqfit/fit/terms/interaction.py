@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...templates.human import COCO17
 from ..pointwise import concat
 from . import formulas as f
 from .registry import register
 
 #: COCO indices of the left and right shoulders.
-SHOULDERS = (5, 6)
+SHOULDERS = (COCO17.index("left_shoulder"), COCO17.index("right_shoulder"))
 
 
 def contact_gates(inputs):
