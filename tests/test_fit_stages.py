@@ -758,26 +758,33 @@ def test_upright_stage_turns_a_tilted_person_to_the_objects_up_and_keeps_it():
     assert up_error(Q2, own) < 10
 
 
-def test_upright_stage_runs_only_when_the_up_axes_disagree():
+def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     """On a floor-standing category the pipeline records the angle between
-    the person's and the searched object's up axes; the stage runs at a
-    threshold below it and not above it, and not at all when switched off
-    (the default) or for a carried object.  A threshold outside 0-180
-    degrees is refused."""
+    the person's and the searched object's up axes and the person's upright
+    height in the image; the stage runs at an angle threshold below the
+    angle and not above it, only for a person shorter than
+    upright_max_person_px (0: any height), and not at all when switched off
+    or for a carried object.  A threshold outside 0-180 degrees, or a
+    negative height, is refused."""
     s = make_scene("refrigerator", 1, 77, 160)
     kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
     fast = dict(search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15, joint_stage=False,
-                upright=True)
+                upright=True, upright_max_person_px=0.0)
     masks = {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, **fast)
     rec = r.stages["upright"]
     assert rec["angle"] >= 0 and "kept" in rec and rec["posture_before"]
     assert r.stages["human"]["posture"] == (rec["posture"] if rec["kept"] else rec["posture_before"])
+    px = rec["person_px"]
+    assert 50 < px < 1000
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=180.0, **fast)
-    assert set(r.stages["upright"]) == {"angle"}
+    assert set(r.stages["upright"]) == {"angle", "person_px"}
+    for limit, runs in ((0.9 * px, False), (1.1 * px, True)):
+        r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0,
+                      **{**fast, "upright_max_person_px": limit})
+        assert ("kept" in r.stages["upright"]) == runs
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, **{**fast, "upright": False})
     assert "upright" not in r.stages
-    assert not FitOptions().upright  # off by default (docs/fitting.md)
     b = make_scene("book", 1, 77, 160)
     assert not stands_on_floor(sqfit.load_template("book"))
     kpb = np.c_[np.asarray(b.gt["human"]["keypoints_2d"]), np.ones(17)]
@@ -786,6 +793,8 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree():
     assert "upright" not in r.stages
     with pytest.raises(ValueError, match="upright_min_deg"):
         FitOptions(upright_min_deg=-1.0)
+    with pytest.raises(ValueError, match="upright_max_person_px"):
+        FitOptions(upright_max_person_px=-1.0)
 
 
 def test_a_small_persons_priors_weigh_less_in_the_object_search():

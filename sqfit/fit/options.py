@@ -109,8 +109,9 @@ class FitOptions:
     person_prior_px: float = 150.0  # the search's priors from the person (recipes.PERSON_PLACED) weigh
     # (person's height in the image / this)^2, at most 1; px at 256 px, 0: always 1 (scene.person_prior_weight)
     joint_stage: bool = True  # refine human and object together after the object search
-    upright: bool = False  # stages upright_pose, upright_mask: the person again toward a floor-standing object's up axis ...
-    upright_min_deg: float = 10.0  # ... when the two up axes are this many degrees apart or more
+    upright: bool = True  # stages upright_pose, upright_mask: the person again toward a floor-standing object's up axis ...
+    upright_min_deg: float = 10.0  # ... when the two up axes are this many degrees apart or more ...
+    upright_max_person_px: float = 100.0  # ... for a person shorter than this upright (px at 256 px; 0: any height)
     # the search's initial steps per parameter group: rotation vector, image-plane
     # translation, depth (metres), log scale, joint values (radians or metres)
     search_steps_coarse: tuple = (("rotation", 0.1), ("translation", 0.05), ("depth", 0.2), ("log_scale", 0.1),
@@ -183,6 +184,9 @@ class FitOptions:
             raise ValueError(f"reach_hands must be 'nearer' or 'each', got {self.reach_hands!r}")
         if not self.part_evidence_min >= 0:
             raise ValueError(f"part_evidence_min must be 0 (off) or a share above it, got {self.part_evidence_min!r}")
+        if not self.upright_max_person_px >= 0.0:
+            raise ValueError(f"upright_max_person_px must be 0 (any height) or a height in pixels, "
+                             f"got {self.upright_max_person_px!r}")
         if not 0.0 <= self.upright_min_deg <= 180.0:
             raise ValueError(f"upright_min_deg must be an angle from 0 to 180 degrees, got {self.upright_min_deg!r}")
         if not self.person_prior_px >= 0:

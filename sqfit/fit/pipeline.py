@@ -77,20 +77,27 @@ def _object_and_joint(h, ph, t, obs, options, result):
 
 
 def _upright(h, ph, t, po, obs, options, result):
-    """Stages upright_pose and upright_mask, when their conditions hold and
-    the person's and the searched object's up axes are ``upright_min_deg``
-    or more apart: :func:`~sqfit.fit.human.upright_human`.  Records
-    ``result.stages["upright"]`` (the angle, and when the stages ran, the
-    postures, costs and whether the new person was kept); returns the
-    person kept, or None when the person stays as it was."""
+    """Stages upright_pose and upright_mask, when their conditions hold, the
+    person's and the searched object's up axes are ``upright_min_deg`` or
+    more apart and the person, upright, would stand less than
+    ``upright_max_person_px`` tall in the image
+    (:func:`~sqfit.fit.scene.person_height_px`; 0: any height):
+    :func:`~sqfit.fit.human.upright_human`.  A small person's tilt toward
+    the camera is weakly seen: nearer and tilted, the body's image barely
+    changes.  Records ``result.stages["upright"]`` (the angle, the person's
+    height ``person_px``, and when the stages ran, the postures, costs and
+    whether the new person was kept); returns the person kept, or None when
+    the person stays as it was."""
     from .context import root_matrix
     from .human import upright_human
+    from .scene import person_height_px
 
     if not _runs("upright_pose", obs, options, t, ph):
         return None
     up_h, up_o = root_matrix(ph.values())[:, 1], root_matrix(po.values())[:, 1]
-    record = result.stages["upright"] = {"angle": float(np.degrees(np.arccos(np.clip(up_h @ up_o, -1.0, 1.0))))}
-    if record["angle"] < options.upright_min_deg:
+    record = result.stages["upright"] = {"angle": float(np.degrees(np.arccos(np.clip(up_h @ up_o, -1.0, 1.0)))),
+                                         "person_px": person_height_px(ph, obs.camera, obs.scale)}
+    if record["angle"] < options.upright_min_deg or 0 < options.upright_max_person_px <= record["person_px"]:
         return None
     human = result.stages["human"]
     Q, info, tv = upright_human(h, obs, options, ph, human.get("posture", "standing"), up_o)
