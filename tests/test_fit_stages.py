@@ -758,6 +758,34 @@ def test_upright_stage_turns_a_tilted_person_to_the_objects_up_and_keeps_it():
     assert up_error(Q2, own) < 10
 
 
+def test_the_search_before_the_upright_stages_is_the_mask_guards_last_resort(monkeypatch):
+    """When the upright stages keep a new person and the object searched
+    again from it leaves the mask (here moved 3 m sideways), the mask guard
+    keeps the first search's object rather than failing the fit (the
+    upright stages are faked to keep the person as it is)."""
+    s = make_scene("refrigerator", 1, 77, 160)
+    kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
+    masks = {"human": s.gt_masks["human"], "object": s.gt_masks["object"]}
+    real, calls = pipeline.fit_object, []
+
+    def second_astray(*a):
+        P, info, search = real(*a)
+        calls.append(P)
+        return (_shifted(P, 3.0) if len(calls) == 2 else P), info, search
+
+    monkeypatch.setattr(pipeline, "fit_object", second_astray)
+    from sqfit.fit import human as human_module
+
+    monkeypatch.setattr(human_module, "upright_human",
+                        lambda h, obs, o, P, posture, up: (P, {"kept": True, "posture": posture}, {}))
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, upright_max_person_px=0.0,
+                  joint_stage=False, search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15)
+    assert len(calls) == 2 and r.stages["upright"]["kept"]
+    assert r.success, r.message
+    assert "before the upright stages kept" in r.stages["object"]["mask_guard"]
+    assert r.stages["object"]["mask_iou"] >= 0.5
+
+
 def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     """On a floor-standing category the pipeline records the angle between
     the person's and the searched object's up axes and the person's upright

@@ -27,7 +27,7 @@ def run(obs, options, category, id=None):
     result = FitResult(category=category, variant=options.variant, id=id, image=obs.image, camera=obs.camera,
                        observations=obs, options=options)
     ph = po = ph_human = None
-    candidates, proxy = [], False  # object solutions, preferred first: the joint stage's, then the search's
+    candidates, proxy = [], False  # (name, object solution), preferred first: the joint stage's, then the search's
     try:
         if "human" in obs.masks or obs.keypoints is not None:
             ph, info, tv = fit_human(h, obs, options)
@@ -59,20 +59,24 @@ def _object_and_joint(h, ph, t, obs, options, result):
     """Stages object_search and joint from the human stage's ``ph``; fills
     ``result``'s stages and terms.  Returns ``(ph, po, candidates,
     proxy)``: the kept human and object, the mask guard's candidates
-    (preferred first) and whether the IUV proxy's labels took part."""
+    (``(name, solution)`` pairs, preferred first: the joint stage's, the
+    search's and, when the upright stages kept a new person, the search's
+    before them) and whether the IUV proxy's labels took part."""
     po, info, search = fit_object(t, obs, options, ph)
+    candidates = [("the search's solution", po)]
     upright = _upright(h, ph, t, po, obs, options, result)
     if upright is not None:  # the object is searched again from the person kept
         ph = upright
         po, info, search = fit_object(t, obs, options, ph)
+        before = candidates[0][1]
+        candidates = [("the search's solution", po), ("the search's solution before the upright stages", before)]
     result.stages["object"] = info
     if search.contact is not None:
         result.stages["object"]["contact"] = search.contact
     result.terms["object/search_loss"] = info["loss"]
-    candidates = [po]
     if _runs("joint", obs, options, t, ph):
         ph, po = _joint(h, ph, t, po, obs, options, search, result)
-        candidates = [po] + [c for c in candidates if c is not po]
+        candidates = [("the joint stage's object", po)] + [c for c in candidates if c[1] is not po]
     return ph, po, candidates, bool(info.get("iuv_proxy"))
 
 
@@ -161,22 +165,21 @@ def grown(mask, px):
 
 def _mask_guard(result, template, candidates, obs, options):
     """The object must explain its own mask: with a mask of at least
-    ``object_iou_min_pixels``, the first candidate (the joint stage's
-    solution, then the search's) whose IoU reaches ``object_iou_min`` is
-    kept; if none does, the fit fails with that reason.  Returns whether
-    the result stands."""
+    ``object_iou_min_pixels``, the first of the ``(name, solution)``
+    candidates (the joint stage's solution, then the search's) whose IoU
+    reaches ``object_iou_min`` is kept; if none does, the fit fails with
+    that reason.  Returns whether the result stands."""
     if int(obs.masks["object"].sum()) < options.object_iou_min_pixels:
         return True
     ious = []
-    for P in candidates:
-        model = result.object if P is candidates[0] else template.pose(P)
+    for name, P in candidates:
+        model = result.object if P is candidates[0][1] else template.pose(P)
         ious.append(_guard_iou(model, obs, options))
         if ious[-1] >= options.object_iou_min:
             result.object = model
             result.stages["object"]["mask_iou"] = ious[-1]
             if len(ious) > 1:
-                result.stages["object"]["mask_guard"] = (f"the joint stage's object had mask IoU {ious[0]:.2f}; "
-                                                         f"the search's solution kept")
+                result.stages["object"]["mask_guard"] = f"{candidates[0][0]} had mask IoU {ious[0]:.2f}; {name} kept"
             return True
     result.stages["object"]["mask_iou"] = max(ious)
     result.success = False
