@@ -49,10 +49,11 @@ def main(argv=None):
         wall = time.perf_counter() - t
         kind = "built" if PROBLEMS.misses > misses else "reused"
         walls[kind].append(wall)
+        ran = {k: v["seconds"] for k, v in r.stages.items() if "seconds" in v}  # upright: recorded, not always run
         if kind == "reused":
-            for k, v in r.stages.items():
-                stages.setdefault(k, []).append(v["seconds"])
-        print(f"{s.id:22s} {wall:6.2f} s  {kind:6s}  " + "  ".join(f"{k} {v['seconds']:.2f}" for k, v in r.stages.items()))
+            for k, v in ran.items():
+                stages.setdefault(k, []).append(v)
+        print(f"{s.id:22s} {wall:6.2f} s  {kind:6s}  " + "  ".join(f"{k} {v:.2f}" for k, v in ran.items()))
     every = walls["built"] + walls["reused"]
     print(f"{len(every)} fits at {s.image.shape[1]} px: median {np.median(every):.2f} s per image")
     for kind, w in walls.items():

@@ -778,8 +778,9 @@ def test_the_search_before_the_upright_stages_is_the_mask_guards_last_resort(mon
 
     monkeypatch.setattr(human_module, "upright_human",
                         lambda h, obs, o, P, posture, up: (P, {"kept": True, "posture": posture}, {}))
-    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, upright_max_person_px=0.0,
-                  joint_stage=False, search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15)
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright=True, upright_min_deg=0.0,
+                  upright_max_person_px=0.0, joint_stage=False, search_evals=30, search_coarse_evals=10,
+                  coarse_hypotheses=4, max_nfev=15)
     assert len(calls) == 2 and r.stages["upright"]["kept"]
     assert r.success, r.message
     assert "before the upright stages kept" in r.stages["object"]["mask_guard"]

@@ -212,7 +212,7 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     >>> s = test[test.ids.index("laptop_0001")]
     >>> r = fit(s.image, s.masks, s.category, s.keypoints, s.camera)
     >>> r.success, list(r.stages), sorted(r.part_states)
-    (True, ['human', 'upright', 'object', 'joint'], ['lid'])
+    (True, ['human', 'object', 'joint'], ['lid'])
     >>> r.object.primitives["lid"].size.shape
     (3,)
     """

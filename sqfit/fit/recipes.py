@@ -24,14 +24,14 @@ The stages run in the order of :data:`STAGES`
    the learned-free IUV proxy re-segments the mask between rounds.
    Variant ``regressor_only`` places the regressor's estimate on the mask
    instead and stops there.
-5. ``upright_pose`` and ``upright_mask`` (``FitOptions.upright``): for a
-   floor-standing object whose up axis is ``upright_min_deg`` or more from
-   the person's, and a person who would stand less than
-   ``upright_max_person_px`` tall in the image (a far one), the person's
-   two stages again, turned to the object's up axis and drawn toward it,
-   in every posture; kept if the cost (the person's terms and the shared
-   up axis) is lower than the person's before, and then the object is
-   searched again from it.
+5. ``upright_pose`` and ``upright_mask`` (off by default,
+   ``FitOptions.upright``): for a floor-standing object whose up axis is
+   ``upright_min_deg`` or more from the person's, and a person who would
+   stand less than ``upright_max_person_px`` tall in the image (a far
+   one), the person's two stages again, turned to the object's up axis
+   and drawn toward it, in every posture; kept if the cost (the person's
+   terms and the shared up axis) is lower than the person's before, and
+   then the object is searched again from it.
 6. ``joint``: the object with the person's root, kept only if it does not
    explain the image clearly worse than the search.
 """
