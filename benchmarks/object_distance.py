@@ -11,7 +11,10 @@ fitted scene: the object Chamfer as fitted; with the fitted object scaled
 until its centre is at the true distance (what the fit would score with the
 distance right); and scaled until its distance over the true one is the
 fitted person's (the object placed right relative to the person).  Means
-and medians, cm.
+and medians, cm.  For the objects that stand on the person's floor, also
+the |log k| error of the distance as fitted and of the one that puts the
+object on the floor through the fitted person's lowest point, with the
+true up axis.
 
 ``--scan`` also fits each scene's person and searches its object again
 (:func:`sqfit.fit.human.fit_human`, :func:`sqfit.fit.object.fit_object`, the
@@ -23,14 +26,15 @@ same for the search's whole loss and for the size prior alone.
 """
 
 import argparse
-import copy
 import json
 from pathlib import Path
 
 import numpy as np
 
 import sqfit
-from sqfit.evaluation.metrics import chamfer_cm, height_scale
+from sqfit.evaluation.metrics import chamfer_cm, height_scale, surface_points, transform_records
+from sqfit.fit.terms.priors import stands_on_floor
+from sqfit.geometry.rotations import matrix_from_axis_angle
 
 #: The scale factors ``k`` the scan tries.
 KS = np.exp(np.linspace(-0.5, 0.5, 101))
@@ -40,22 +44,30 @@ def centre(records):
     return np.mean([p["translation"] for p in records], axis=0)
 
 
-def scaled(records, k):
-    """``records`` scaled by ``k`` about the camera's centre."""
-    out = copy.deepcopy(records)
-    for p in out:
-        p["translation"] = list(k * np.asarray(p["translation"], float))
-        p["size"] = list(k * np.asarray(p["size"], float))
-    return out
+def floor_log_error(g, r, k_true):
+    """For an object standing on the person's floor: the log of the ``k``
+    that puts the fitted object's lowest point on the floor through the
+    fitted person's lowest point, the floor's normal the true up axis, less
+    the log of ``k_true``; None for other objects."""
+    if not stands_on_floor(sqfit.load_template(g["category"])):
+        return None
+    up = matrix_from_axis_angle([g["object"]["parameters"][f"rot_{a}"] for a in "xyz"])[:, 1]
+    feet = surface_points(r["human"]["primitives"], 1000, 4000)[1] @ up
+    low = surface_points(r["object"]["primitives"], 1000, 4000)[1] @ up
+    k = feet.min() / low.min()  # heights along up scale with k about the camera
+    return float(np.log(k) - np.log(k_true)) if k > 0 else None
 
 
 def distance_row(g, r):
-    """``(as fitted, at the true distance, at the person's ratio)`` object Chamfers (cm)."""
+    """``(as fitted, at the true distance, at the person's ratio)`` object
+    Chamfers (cm) and :func:`floor_log_error`."""
     fo, go = r["object"]["primitives"], g["object"]["primitives"]
     sc, dist = height_scale(g), lambda rec: float(np.linalg.norm(centre(rec)))
     k_true = dist(go) / dist(fo)
     k_person = dist(r["human"]["primitives"]) / dist(g["human"]["primitives"]) * k_true
-    return [chamfer_cm(fo, go, sc), chamfer_cm(scaled(fo, k_true), go, sc), chamfer_cm(scaled(fo, k_person), go, sc)]
+    moved = [transform_records(fo, k, np.eye(3), np.zeros(3)) for k in (k_true, k_person)]  # about the camera
+    cds = [chamfer_cm(m, go, sc) for m in (fo, *moved)]
+    return cds, floor_log_error(g, r, k_true), float(np.log(k_true))
 
 
 def scan_row(s, opts, human):
@@ -110,7 +122,7 @@ def main(argv=None):
     ap.add_argument("--limit", type=int, default=None, help="only the first N fitted scenes")
     args = ap.parse_args(argv)
     ds = sqfit.datasets.load(args.dataset, "test")
-    rows, scans = [], []
+    rows, floors, scans = [], [], []
     opts, human = sqfit.FitOptions(), sqfit.load_template("human")
     for sid in ds.ids[: args.limit]:
         f = Path(args.results) / f"{sid}.json"
@@ -118,7 +130,10 @@ def main(argv=None):
         if not r.get("success") or not (r.get("object") or {}).get("primitives"):
             continue
         s = ds.sample(sid)
-        rows.append(distance_row(s.gt, r))
+        cds, floor, log_k = distance_row(s.gt, r)
+        rows.append(cds)
+        if floor is not None:
+            floors.append((floor, log_k))
         if args.scan:
             scans.append(scan_row(s, opts, human))
         print(f"{sid:24s} object CD {rows[-1][0]:6.1f}  at the true distance {rows[-1][1]:6.1f}  "
@@ -126,6 +141,11 @@ def main(argv=None):
     a = np.array(rows)
     for k, name in enumerate(("as fitted", "at the true distance", "at the person's distance ratio")):
         print(f"object Chamfer {name}: mean {a[:, k].mean():.1f} median {np.median(a[:, k]):.1f} cm ({len(a)} scenes)")
+    if floors:
+        f = np.abs(np.array(floors))
+        print(f"objects on the person's floor ({len(f)}): |log k| error mean / median, as fitted "
+              f"{f[:, 1].mean():.3f} / {np.median(f[:, 1]):.3f}; on the floor through the fitted person's lowest "
+              f"point, true up axis, {f[:, 0].mean():.3f} / {np.median(f[:, 0]):.3f}")
     if scans:
         scan_summary(scans)
 

@@ -221,18 +221,18 @@ def coarse_fits(search, hyps, options):
                                    sp.steps(options.search_steps_coarse))[::-1] for _, z in starts), key=lambda a: a[0])
 
 
-def scan_parts(search, z, states):
+def scan_parts(search, z, states, loss=None):
     """``z`` with each moving part, one after the other, at the lowest-loss
     of ``states`` values spread evenly over its range (ends included), the
     rest held; ``z`` itself when ``states`` is 0 or nothing moves.  A local
     solver started at one state does not cross to a door swung the other
-    way; this puts it in the basin first."""
+    way; this puts it in the basin first.  ``loss``: ``z``'s, when known."""
     sp = search.space
     z = np.array(z, float)
     joints = sp.indices("joints")
     if states == 0 or not joints:
         return z
-    best = search.loss(z)
+    best = search.loss(z) if loss is None else loss
     for k in joints:
         for q in np.linspace(sp.lo[k], sp.hi[k], states):
             c = z.copy()
@@ -249,8 +249,8 @@ def full_fits(search, candidates, options):
     (``search_evals`` each); returns ``(refined sorted, full indices, steps)``."""
     sp = search.space
     full, steps = sp.indices("rotation", "translation", "depth", "log_scale", "joints"), sp.steps(options.search_steps)
-    refined = sorted((search.optimise(scan_parts(search, z, options.part_scan_states), full, options.search_evals,
-                                      steps)[::-1] for _, z in candidates), key=lambda a: a[0])
+    refined = sorted((search.optimise(scan_parts(search, z, options.part_scan_states, v), full, options.search_evals,
+                                      steps)[::-1] for v, z in candidates), key=lambda a: a[0])
     return refined, full, steps
 
 

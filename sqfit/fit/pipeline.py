@@ -66,10 +66,9 @@ def _object_and_joint(h, ph, t, obs, options, result):
     candidates = [("the search's solution", po)]
     upright = _upright(h, ph, t, po, obs, options, result)
     if upright is not None:  # the object is searched again from the person kept
-        ph = upright
+        ph, first = upright, po
         po, info, search = fit_object(t, obs, options, ph)
-        before = candidates[0][1]
-        candidates = [("the search's solution", po), ("the search's solution before the upright stages", before)]
+        candidates = [("the search's solution", po), ("the search's solution before the upright stages", first)]
     result.stages["object"] = info
     if search.contact is not None:
         result.stages["object"]["contact"] = search.contact
