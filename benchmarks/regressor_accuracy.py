@@ -7,7 +7,8 @@ model unless ``--model``) and scores its rotation (the refined yaw at the
 predicted elevation, along the mask's ray) against gt.json: the median and
 mean rotation error, the flip rate (more than 90 degrees off), the median
 elevation and log-size errors, then the median error and flip rate per
-category.
+category and per interaction (the generator's ``scene.interaction``: a
+person apart from the object, reaching for it, holding it, ...).
 """
 
 import argparse
@@ -29,7 +30,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     model = load_model(args.model)
     ds = sqfit.datasets.load(args.dataset, "test")
-    errs, per_cat, elev, size = [], collections.defaultdict(list), [], []
+    errs, elev, size = [], [], []
+    per_cat, per_kind = collections.defaultdict(list), collections.defaultdict(list)
     for k in range(len(ds)):
         s = ds[k]
         masks = {name: m for name, m in s.masks.items() if m.any()}
@@ -41,6 +43,7 @@ def main(argv=None):
         e = math.degrees(rotation_angle_between(r.rotation, R))
         errs.append(e)
         per_cat[s.category].append(e)
+        per_kind[(s.gt.get("scene") or {}).get("interaction", "unknown")].append(e)
         _, cont, _ = sample_targets(s)
         elev.append(abs(math.degrees(r.elevation - cont[0])))
         size.append(float(np.abs(r.log_scale - cont[1:4]).mean()))
@@ -48,10 +51,11 @@ def main(argv=None):
     print(f"{len(errs)} scenes: rotation error median {np.median(errs):.1f} deg, mean {errs.mean():.1f}; "
           f"flips {np.mean(errs > 90):.1%}; elevation error median {np.median(elev):.1f} deg; "
           f"log-size error median {np.median(size):.3f}")
-    print("| category | median rotation error (deg) | flips |\n|---|---|---|")
-    for c, v in sorted(per_cat.items()):
-        v = np.array(v)
-        print(f"| {c} | {np.median(v):.1f} | {np.mean(v > 90):.0%} |")
+    for name, groups in (("category", per_cat), ("interaction", per_kind)):
+        print(f"\n| {name} | scenes | median rotation error (deg) | flips |\n|---|---|---|---|")
+        for c, v in sorted(groups.items()):
+            v = np.array(v)
+            print(f"| {c} | {len(v)} | {np.median(v):.1f} | {np.mean(v > 90):.0%} |")
 
 
 if __name__ == "__main__":

@@ -804,6 +804,8 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     rec = r.stages["upright"]
     assert rec["angle"] >= 0 and "kept" in rec and rec["posture_before"]
     assert r.stages["human"]["posture"] == (rec["posture"] if rec["kept"] else rec["posture_before"])
+    for terms, cost in ((rec["terms"], rec["cost"]), (rec["terms_before"], rec["cost_before"])):
+        assert "up_to_object" in terms and sum(terms.values()) == pytest.approx(cost)
     px = rec["person_px"]
     assert 50 < px < 1000
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=180.0, **fast)

@@ -42,12 +42,43 @@ def test_features_are_deterministic_and_of_fixed_length(embedded):
     assert x.shape == (LENGTH,) == (sum(n for _, n in BLOCKS),)
     assert np.all(np.isfinite(x))
     assert np.array_equal(x, features(s.image, s.masks, s.category, s.keypoints, s.camera))
-    # the keypoints block moves with the keypoints, the category block with the category
+    # the keypoint blocks move with the keypoints, the category block with the category
     y = features(s.image, s.masks, s.category, None, s.camera)
-    start = sum(n for name, n in BLOCKS[:[b for b, _ in BLOCKS].index("keypoints")])
-    assert not np.array_equal(x[start:start + 51], y[start:start + 51])
+    start = sum(n for name, n in BLOCKS[:[b for b, _ in BLOCKS].index("keypoints_touching")])
+    assert not np.array_equal(x[start:start + 102], y[start:start + 102])
     other = "door" if s.category != "door" else "laptop"
     assert not np.array_equal(x[-18:], features(s.image, s.masks, other, s.keypoints, s.camera)[-18:])
+
+
+def _block(x, name):
+    names = [b for b, _ in BLOCKS]
+    start = sum(n for _, n in BLOCKS[:names.index(name)])
+    return x[start:start + dict(BLOCKS)[name]]
+
+
+def test_the_keypoints_go_to_the_touching_block_when_a_wrist_is_on_the_object(embedded):
+    """The same keypoint layout, its right wrist moved onto the object mask's
+    centre or a person's height away from the mask: the layout goes into
+    keypoints_touching in the first case and keypoints_apart in the second,
+    split by the fit's contact probability."""
+    from sqfit.regressor.features import touching
+
+    s = next(s for s in embedded if s.keypoints is not None and s.masks.get("human") is not None)
+    ys, xs = np.nonzero(s.masks["object"])
+    wrist = 10  # COCO17 right_wrist
+    height = np.ptp(np.nonzero(s.masks["human"].any(axis=1))[0])
+    on, far = s.keypoints.copy(), s.keypoints.copy()
+    on[:, 2] = far[:, 2] = 0.9
+    on[:, :2] += np.array([xs.mean(), ys.mean()]) - s.keypoints[wrist, :2]
+    far[:, 0] += xs.max() + 1.5 * height - s.keypoints[:, 0].min()  # every keypoint right of the mask
+    p_on, p_far = (touching(s.image, s.masks, k, s.camera) for k in (on, far))
+    assert p_on > 0.95 and p_far < 0.05
+    for kp, p in ((on, p_on), (far, p_far)):
+        x = features(s.image, s.masks, s.category, kp, s.camera)
+        whole = _block(x, "keypoints_touching") + _block(x, "keypoints_apart")
+        assert np.allclose(_block(x, "keypoints_touching"), p * whole)
+        assert np.abs(whole).sum() > 1.0
+    assert touching(s.image, s.masks, None, s.camera) == 0.5
 
 
 def test_features_refuse_an_empty_or_missing_object_mask(embedded):

@@ -211,8 +211,7 @@ def fit_human(h, obs, options):
                     seconds=time.perf_counter() - t0)
         return P, info, {}
     starts = orientation_starts(h, P, obs, options, info)
-    Q, inf, tv = _body_stages(h, obs, options, info, [Q for _, _, Q in starts[:2]])
-    info.pop("last", None)
+    (Q, inf, tv), _ = _body_stages(h, obs, options, info, [Q for _, _, Q in starts[:2]])
     check_depth(Q, "human", options)
     info.update(success=inf["success"], message=inf["message"], seconds=time.perf_counter() - t0)
     return Q, info, tv
@@ -222,10 +221,11 @@ def _body_stages(h, obs, options, info, starts, posture=None, object_up=None, na
     """Stages ``names`` (human_pose and human_mask, or upright_pose and
     upright_mask with ``object_up``) from the parameter sets ``starts``: the
     posture screen (:func:`pose_stage`), or with ``posture`` given, that
-    posture's prior from the first start.  Returns ``(Q, info, term
-    values)``; ``info["last"]`` holds the last stage run and its terms."""
+    posture's prior from the first start.  Returns ``((Q, info, term
+    values), last)``, ``last`` the ``(stage, term uses)`` of the last stage
+    run."""
     free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)}
-    best = None
+    best = last = None
     if posture is not None:
         info["posture"] = posture
     for name in names:
@@ -234,7 +234,7 @@ def _body_stages(h, obs, options, info, starts, posture=None, object_up=None, na
         if not all(holds(c) for c in stage.when if c not in _FITTED):
             continue
         uses = recipes.active_terms(stage, holds, options.weights)
-        info["last"] = (stage, uses)
+        last = (stage, uses)
         if stage.starts in ("best_orientations", "upright") and posture is None:
             info["posture"], best = pose_stage(h, obs, options, stage, uses, [free_params(Q, free) for Q in starts],
                                                info, object_up)
@@ -243,7 +243,7 @@ def _body_stages(h, obs, options, info, starts, posture=None, object_up=None, na
         best = _solve(posture_problem(h, obs, options, stage, uses, Q, info["posture"], object_up), Q,
                       getattr(options, stage.budget), info)
     restore_vary(best[0], h)
-    return best
+    return best, last
 
 
 def refine_human(h, obs, options, P, posture):
@@ -255,8 +255,7 @@ def refine_human(h, obs, options, P, posture):
     if obs.keypoints is None:
         raise ValueError("obs must hold keypoints: the person's stages fit them")
     info = {"evaluations": 0}
-    Q, inf, _ = _body_stages(h, obs, options, info, [P], posture=posture)
-    info.pop("last", None)
+    (Q, inf, _), _ = _body_stages(h, obs, options, info, [P], posture=posture)
     info.update(success=inf["success"], message=inf["message"])
     return Q, info
 
@@ -285,17 +284,20 @@ def upright_human(h, obs, options, P, posture_before, up):
     Returns ``(params, info, term values)``; ``info["kept"]`` says whether
     its cost is lower than ``P``'s on the last stage's problem
     (``info["cost_before"]``), the person and the object standing on one
-    floor being the premise of both."""
+    floor being the premise of both; ``info["terms"]`` and
+    ``info["terms_before"]`` hold that problem's term values for each."""
     t0 = time.perf_counter()
     up = np.asarray(up, float) / np.linalg.norm(up)
     Q0 = free_params(P, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *joint_names(h)})
     info = {"evaluations": 0}
-    Q, inf, tv = _body_stages(h, obs, options, info, [turned_up(Q0, up)], object_up=up,
-                              names=("upright_pose", "upright_mask"))
-    stage, uses = info.pop("last")
+    (Q, inf, tv), (stage, uses) = _body_stages(h, obs, options, info, [turned_up(Q0, up)], object_up=up,
+                                               names=("upright_pose", "upright_mask"))
     before = posture_problem(h, obs, options, stage, uses, Q0, posture_before, up)
-    info["cost_before"] = float(sum(before.terms(Q0.vector()).values()))
+    terms_before = before.terms(Q0.vector())
+    info["cost_before"] = float(sum(terms_before.values()))
     info["cost"] = float(sum(tv.values()))
+    info["terms_before"] = {k: float(v) for k, v in terms_before.items()}
+    info["terms"] = {k: float(v) for k, v in tv.items()}
     info.update(posture_before=posture_before, kept=info["cost"] < info["cost_before"], success=inf["success"],
                 seconds=time.perf_counter() - t0)
     return Q, info, tv

@@ -23,10 +23,15 @@ is refused).  Its blocks, in order (:data:`BLOCKS`):
     Sobel edge orientations inside the mask (eroded by 2 px), in 8 bins over
     half a turn weighted by magnitude and summing to 1, and the mean
     magnitude.
-``keypoints`` (51)
+``keypoints_touching`` (51) and ``keypoints_apart`` (51)
     The 17 COCO keypoints relative to the object's box: ``(x - cx) / s``,
     ``(y - cy) / s`` clipped to [-4, 4] with ``s`` the box's longer side, and
-    the confidence; missing keypoints are zeros.
+    the confidence; missing keypoints are zeros.  The first copy is
+    multiplied by the probability that a hand touches the object (the larger
+    of the fit's two, :func:`sqfit.fit.contact.contact_probabilities` at the
+    default options), the second by one less it: where the person stands
+    tells the object's front when the person touches it, and little when
+    not, and a linear model needs the two apart to weigh them apart.
 ``human`` (6)
     The human mask's box relative to the object's (centre offsets over
     ``s``, log width and height over ``s``), the log ratio of the two mask
@@ -44,9 +49,10 @@ import numpy as np
 from ..templates.template import CATEGORIES
 
 #: Changes whenever a block changes meaning or length; models record it.
-FEATURE_VERSION = 1
+FEATURE_VERSION = 2
 #: ``(name, length)`` of each block, in order.
-BLOCKS = (("hog", 324), ("shape", 64), ("hu", 7), ("geometry", 13), ("edges", 9), ("keypoints", 51),
+BLOCKS = (("hog", 324), ("shape", 64), ("hu", 7), ("geometry", 13), ("edges", 9), ("keypoints_touching", 51),
+          ("keypoints_apart", 51),
           ("human", 6), ("category", len(CATEGORIES)))
 LENGTH = sum(n for _, n in BLOCKS)
 _CROP = 32
@@ -142,6 +148,27 @@ def _keypoint_block(keypoints, box):
     return out.ravel()
 
 
+def touching(image, masks, keypoints, camera):
+    """The probability that the person touches the object, the larger of
+    the two hands' (:func:`sqfit.fit.contact.contact_probabilities` at the
+    default :class:`~sqfit.fit.options.FitOptions`); 0.5 without keypoints."""
+    from ..fit.api import Observations
+    from ..fit.contact import HANDS, contact_probabilities
+    from ..fit.options import FitOptions
+
+    if keypoints is None:
+        return 0.5
+    obs = Observations(image, masks, None, np.asarray(keypoints, float), camera)
+    p = contact_probabilities(obs, FitOptions())
+    return max(float(p[side]) for side in HANDS)
+
+
+def _keypoint_blocks(image, object_mask, human_mask, keypoints, camera, box):
+    masks = {"object": object_mask} if human_mask is None else {"object": object_mask, "human": human_mask}
+    kp, p = _keypoint_block(keypoints, box), touching(image, masks, keypoints, camera)
+    return kp * p, kp * (1.0 - p)
+
+
 def _human_block(human_mask, object_mask, box):
     if human_mask is None or not human_mask.any():
         return np.zeros(6)
@@ -179,6 +206,7 @@ def features(image, masks, category, keypoints=None, camera=None):
     if obj is None:
         raise ValueError("masks['object'] is missing: the regressor needs the object's mask")
     obj = np.asarray(obj, bool)
+    human = None if masks.get("human") is None else np.asarray(masks["human"], bool)
     box = object_box(obj)
     H, W = obj.shape
     camera = camera if camera is not None else Camera.default(W, H)
@@ -186,8 +214,8 @@ def features(image, masks, category, keypoints=None, camera=None):
     onehot = np.zeros(len(CATEGORIES))
     onehot[CATEGORIES.index(category)] = 1.0
     blocks = (_hog_block(gray, obj, box), _shape_block(obj, box), _hu_block(obj), _geometry_block(obj, camera),
-              _edge_block(gray, obj), _keypoint_block(keypoints, box),
-              _human_block(masks.get("human"), obj, box), onehot)
+              _edge_block(gray, obj), *_keypoint_blocks(image, obj, human, keypoints, camera, box),
+              _human_block(human, obj, box), onehot)
     x = np.concatenate([np.asarray(b, float).ravel() for b in blocks])
     assert x.shape == (LENGTH,), x.shape
     return x
