@@ -18,7 +18,10 @@ search (its image terms, without the person) refined from the true pose
 with the search's budget, against the fit's own result: how often the
 refined truth explains the masks better, and the part-state error of
 each.  When the refined truth is usually better, the fit's error is the
-search's (the basin it ends in), not the evidence's.
+search's (the basin it ends in), not the evidence's.  The same split is
+printed for the fits more than ``OFF_POSE_DEG`` off in rotation alone:
+there a refined truth that explains the masks worse than the fit means
+the image terms themselves prefer the wrong pose.
 """
 
 import argparse
@@ -29,12 +32,14 @@ import numpy as np
 
 import sqfit
 from sqfit.datasets import load
+from sqfit.evaluation.metrics import rotation_error_deg
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
 from sqfit.cli.main import parse_pairs
 from sqfit.fit.object import make_search, search_view
 
 EDGE_WEIGHTS = (0.03, 0.1, 1.0)
+OFF_POSE_DEG = 30.0  # from-truth: a fit this far off in rotation counts as a wrong pose
 
 
 def _search(s, opts):
@@ -102,8 +107,9 @@ def from_truth(dataset, results):
         s = ds[i]
         f = Path(results) / f"{s.id}.json"
         r = json.loads(f.read_text()) if f.exists() else {}
-        if not r.get("success") or not sqfit.load_template(s.category).leaves:
-            continue
+        if not r.get("success") or not r.get("object") or not s.masks["object"].any() \
+                or not sqfit.load_template(s.category).leaves:
+            continue  # no object to refine: a failed fit, or an object the image does not show
         search, t = _search(s, opts)
         sp = search.space
         zt, zf = (_vector(search, t, p) for p in (s.gt["object"]["parameters"], r["object"]["parameters"]))
@@ -111,12 +117,18 @@ def from_truth(dataset, results):
         zr, _ = search.optimise(zt, full, opts.search_evals, sp.steps(opts.search_steps))
         states = s.gt["object"]["part_states"]
         err = [np.mean([_error(t.part(n).joint, z[9 + k], states[n]) for k, n in enumerate(sp.leaves)]) for z in (zr, zf)]
-        rows.append((search.image_loss(zr), search.image_loss(zf), *err))
+        rot = rotation_error_deg(r["object"]["rotation"], s.gt["object"]["rotation"])
+        rows.append((search.image_loss(zr), search.image_loss(zf), *err, rot))
     R = np.array(rows)
     print(f"{len(R)} fitted scenes with moving parts of {results}\n")
     print("| | refined from the truth | the fit |\n|---|---|---|")
     print(f"| explains the masks better (image loss) | {np.mean(R[:, 0] < R[:, 1]):.0%} | {np.mean(R[:, 1] <= R[:, 0]):.0%} |")
     print(f"| part-state error, median of the scenes' means | {np.median(R[:, 2]):.1f} | {np.median(R[:, 3]):.1f} |")
+    off = R[:, 4] > OFF_POSE_DEG
+    if off.any():
+        print(f"\nOf the {off.sum()} fits more than {OFF_POSE_DEG:.0f} degrees off in rotation, the truth refined "
+              f"explains the masks better in {np.mean(R[off, 0] < R[off, 1]):.0%} (the search missed it) "
+              f"and worse in {np.mean(R[off, 0] >= R[off, 1]):.0%} (the image terms prefer the wrong pose).")
 
 
 def main():
