@@ -11,6 +11,11 @@ after the first is also compared scene by scene with the first: the share
 of scenes whose mean part error is more than 2 lower (better) or higher
 (worse), and the mean change.  ``sqfit eval`` gives these and much more, but
 takes about 2 s per result; this reads only the result files.
+
+With ``--by-rotation``, each folder's part errors per leaf are also split by
+that fit's rotation error (``ROTATION_BINS``, degrees), beside the error of
+each leaf's common state (what variant rigid holds) on the same leaves:
+whether the part states are wrong where the pose is.
 """
 
 import argparse
@@ -20,6 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from sqfit.evaluation.metrics import part_state_errors, rotation_error_deg
+from sqfit.templates.template import load_template
+
+ROTATION_BINS = (0.0, 15.0, 30.0, 90.0, 180.0)
 
 
 def scores(dataset, folder):
@@ -38,24 +46,48 @@ def scores(dataset, folder):
         gt = json.loads((Path(dataset) / "samples" / r["id"] / "gt.json").read_text())["object"]
         errors = part_state_errors(r["object"]["part_states"], gt["part_states"], gt["joint_types"])
         move = 100.0 * float(np.linalg.norm(np.subtract(r["object"]["translation"], gt["translation"])))
-        out[r["id"]] = (list(errors.values()), rotation_error_deg(r["object"]["rotation"], gt["rotation"]), move)
+        out[r["id"]] = (list(errors.values()), rotation_error_deg(r["object"]["rotation"], gt["rotation"]), move,
+                        list(common_state_errors(r["category"], gt, errors).values()))
     failed += len(list(Path(folder).glob("*.error.json")))
     return out, failed
+
+
+def common_state_errors(category, gt, errors):
+    """The error of each leaf of ``errors`` held at its template's common
+    state, in the units of :func:`part_state_errors`."""
+    common = {p.name: p.joint.common for p in load_template(category).leaves}
+    return part_state_errors({n: common[n] for n in errors}, gt["part_states"], gt["joint_types"])
+
+
+def by_rotation(folder, s):
+    """Print the part median per leaf of the fits in each rotation-error bin."""
+    rows = [(r, e, c) for p, r, _, cs in s.values() for e, c in zip(p, cs)]
+    print(f"\n{Path(folder).name}, by the fit's rotation error:\n\n| rotation error (deg) | leaves | part median / mean | "
+          "common state's median / mean |\n|---|---|---|---|")
+    for lo, hi in zip(ROTATION_BINS[:-1], ROTATION_BINS[1:]):
+        sel = [(e, c) for r, e, c in rows if lo <= r < hi or (hi == ROTATION_BINS[-1] and r == hi)]
+        if sel:
+            e, c = np.array(sel).T
+            print(f"| {lo:.0f} to {hi:.0f} | {len(sel)} | {np.median(e):.1f} / {e.mean():.1f} | "
+                  f"{np.median(c):.1f} / {c.mean():.1f} |")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("dataset")
     ap.add_argument("results", nargs="+")
+    ap.add_argument("--by-rotation", action="store_true", help="also the part errors by the fit's rotation error")
     args = ap.parse_args()
+    splits = []
     base = None
     print("| results | fitted | failed | part median | rot. median | flips | root offset median / mean (cm) | "
           "part better / worse (paired) | mean paired change |\n|---|---|---|---|---|---|---|---|---|")
     for folder in args.results:
         s, failed = scores(args.dataset, folder)
-        parts = [e for p, _, _ in s.values() for e in p]
-        rot = np.array([r for _, r, _ in s.values()])
-        move = np.array([m for _, _, m in s.values()])
+        splits.append((folder, s))
+        parts = [e for p, *_ in s.values() for e in p]
+        rot = np.array([v[1] for v in s.values()])
+        move = np.array([v[2] for v in s.values()])
         paired = ""
         if base is None:
             base = s
@@ -65,6 +97,8 @@ def main():
             paired = f"{np.mean(d < -2):.2f} / {np.mean(d > 2):.2f} | {d.mean():+.1f}"
         print(f"| {Path(folder).name} | {len(s)} | {failed} | {np.median(parts):.1f} | {np.median(rot):.1f} | "
               f"{np.mean(rot > 90):.2f} | {np.median(move):.0f} / {move.mean():.0f} | {paired or ' | '} |")
+    for folder, s in splits if args.by_rotation else ():
+        by_rotation(folder, s)
 
 
 if __name__ == "__main__":
