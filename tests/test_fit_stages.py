@@ -791,10 +791,10 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     """On a floor-standing category the pipeline records the angle between
     the person's and the searched object's up axes and the person's upright
     height in the image; the stage runs at an angle threshold below the
-    angle and not above it, only for a person shorter than
-    upright_max_person_px (0: any height), and not at all when switched off
-    or for a carried object.  A threshold outside 0-180 degrees, or a
-    negative height, is refused."""
+    angle and not above it, not when upright_max_deg is at the angle or
+    below it, only for a person shorter than upright_max_person_px (0: any
+    height), and not at all when switched off or for a carried object.  A
+    threshold outside 0-180 degrees, or a negative height, is refused."""
     s = make_scene("refrigerator", 1, 77, 160)
     kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
     fast = dict(search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15, joint_stage=False,
@@ -810,6 +810,10 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     assert 50 < px < 1000
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=180.0, **fast)
     assert set(r.stages["upright"]) == {"angle", "person_px"}
+    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, upright_max_deg=rec["angle"],
+                  **fast)
+    assert set(r.stages["upright"]) == {"angle", "person_px"}
+    assert r.stages["upright"]["angle"] == pytest.approx(rec["angle"])
     for limit, runs in ((0.9 * px, False), (1.1 * px, True)):
         r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0,
                       **{**fast, "upright_max_person_px": limit})
@@ -826,6 +830,8 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
         FitOptions(upright_min_deg=-1.0)
     with pytest.raises(ValueError, match="upright_max_person_px"):
         FitOptions(upright_max_person_px=-1.0)
+    with pytest.raises(ValueError, match="upright_max_deg"):
+        FitOptions(upright_max_deg=181.0)
 
 
 def test_a_small_persons_priors_weigh_less_in_the_object_search():

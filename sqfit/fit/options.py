@@ -111,6 +111,7 @@ class FitOptions:
     joint_stage: bool = True  # refine human and object together after the object search
     upright: bool = False  # stages upright_pose, upright_mask: the person again toward a floor-standing object's up axis ...
     upright_min_deg: float = 10.0  # ... when the two up axes are this many degrees apart or more ...
+    upright_max_deg: float = 60.0  # ... and less than this many (farther apart, the object's up is not trusted) ...
     upright_max_person_px: float = 100.0  # ... for a person shorter than this upright (px at 256 px; 0: any height)
     # the search's initial steps per parameter group: rotation vector, image-plane
     # translation, depth (metres), log scale, joint values (radians or metres)
@@ -189,6 +190,8 @@ class FitOptions:
                              f"got {self.upright_max_person_px!r}")
         if not 0.0 <= self.upright_min_deg <= 180.0:
             raise ValueError(f"upright_min_deg must be an angle from 0 to 180 degrees, got {self.upright_min_deg!r}")
+        if not 0.0 <= self.upright_max_deg <= 180.0:
+            raise ValueError(f"upright_max_deg must be an angle from 0 to 180 degrees, got {self.upright_max_deg!r}")
         if not self.person_prior_px >= 0:
             raise ValueError(f"person_prior_px must be 0 (off) or a height in pixels, got {self.person_prior_px!r}")
         if self.part_scan_states == 1 or self.part_scan_states < 0:

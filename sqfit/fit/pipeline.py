@@ -82,7 +82,9 @@ def _object_and_joint(h, ph, t, obs, options, result):
 def _upright(h, ph, t, po, obs, options, result):
     """Stages upright_pose and upright_mask, when their conditions hold, the
     person's and the searched object's up axes are ``upright_min_deg`` or
-    more apart and the person, upright, would stand less than
+    more apart but less than ``upright_max_deg`` (farther apart, the
+    object's up axis is more likely wrong than the person's) and the
+    person, upright, would stand less than
     ``upright_max_person_px`` tall in the image
     (:func:`~sqfit.fit.scene.person_height_px`; 0: any height):
     :func:`~sqfit.fit.human.upright_human`.  A small person's tilt toward
@@ -100,7 +102,8 @@ def _upright(h, ph, t, po, obs, options, result):
     up_h, up_o = root_matrix(ph.values())[:, 1], root_matrix(po.values())[:, 1]
     record = result.stages["upright"] = {"angle": float(np.degrees(np.arccos(np.clip(up_h @ up_o, -1.0, 1.0)))),
                                          "person_px": person_height_px(ph, obs.camera, obs.scale)}
-    if record["angle"] < options.upright_min_deg or 0 < options.upright_max_person_px <= record["person_px"]:
+    if not options.upright_min_deg <= record["angle"] < options.upright_max_deg \
+            or 0 < options.upright_max_person_px <= record["person_px"]:
         return None
     human = result.stages["human"]
     Q, info, tv = upright_human(h, obs, options, ph, human.get("posture", "standing"), up_o)
