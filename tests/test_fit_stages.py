@@ -791,10 +791,9 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     """On a floor-standing category the pipeline records the angle between
     the person's and the searched object's up axes and the person's upright
     height in the image; the stage runs at an angle threshold below the
-    angle and not above it, not when upright_max_deg is at the angle or
-    below it, only for a person shorter than upright_max_person_px (0: any
-    height), and not at all when switched off or for a carried object.  A
-    threshold outside 0-180 degrees, or a negative height, is refused."""
+    angle and not above it, and not at all when switched off or for a
+    carried object.  A threshold outside 0-180 degrees, or a negative
+    height, is refused."""
     s = make_scene("refrigerator", 1, 77, 160)
     kp = np.c_[np.asarray(s.gt["human"]["keypoints_2d"]), np.ones(17)]
     fast = dict(search_evals=30, search_coarse_evals=10, coarse_hypotheses=4, max_nfev=15, joint_stage=False,
@@ -806,18 +805,10 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
     assert r.stages["human"]["posture"] == (rec["posture"] if rec["kept"] else rec["posture_before"])
     for terms, cost in ((rec["terms"], rec["cost"]), (rec["terms_before"], rec["cost_before"])):
         assert "up_to_object" in terms and sum(terms.values()) == pytest.approx(cost)
-    px = rec["person_px"]
-    assert 50 < px < 1000
+    assert 50 < rec["person_px"] < 1000
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=180.0, **fast)
     assert set(r.stages["upright"]) == {"angle", "person_px"}
-    r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0, upright_max_deg=rec["angle"],
-                  **fast)
-    assert set(r.stages["upright"]) == {"angle", "person_px"}
     assert r.stages["upright"]["angle"] == pytest.approx(rec["angle"])
-    for limit, runs in ((0.9 * px, False), (1.1 * px, True)):
-        r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, upright_min_deg=0.0,
-                      **{**fast, "upright_max_person_px": limit})
-        assert ("kept" in r.stages["upright"]) == runs
     r = sqfit.fit(s.image, masks, "refrigerator", kp, s.camera, **{**fast, "upright": False})
     assert "upright" not in r.stages
     b = make_scene("book", 1, 77, 160)
@@ -832,6 +823,24 @@ def test_upright_stage_runs_only_when_the_up_axes_disagree_for_a_small_person():
         FitOptions(upright_max_person_px=-1.0)
     with pytest.raises(ValueError, match="upright_max_deg"):
         FitOptions(upright_max_deg=181.0)
+
+
+@pytest.mark.parametrize("angle, px, options, runs", [
+    (30.0, 80.0, {}, True),                                    # the defaults: 10 <= angle < 60, px < 100
+    (5.0, 80.0, {}, False),                                    # the axes agree
+    (60.0, 80.0, {}, False),                                   # at upright_max_deg: the object is not trusted
+    (30.0, 100.0, {}, False),                                  # at upright_max_person_px: too tall
+    (30.0, 500.0, {"upright_max_person_px": 0.0}, True),       # 0: any height
+    (120.0, 80.0, {"upright_max_deg": 180.0}, True),
+    (30.0, 80.0, {"upright_max_deg": 30.0}, False),
+    (30.0, 80.0, {"upright_min_deg": 30.0}, True),
+])
+def test_the_upright_stages_gate_on_the_angle_and_the_persons_height(angle, px, options, runs):
+    """upright_applies: the stages run from upright_min_deg to below
+    upright_max_deg, for a person shorter than upright_max_person_px."""
+    from sqfit.fit.pipeline import upright_applies
+
+    assert upright_applies(angle, px, FitOptions(**options)) is runs
 
 
 def test_a_small_persons_priors_weigh_less_in_the_object_search():

@@ -102,8 +102,7 @@ def _upright(h, ph, t, po, obs, options, result):
     up_h, up_o = root_matrix(ph.values())[:, 1], root_matrix(po.values())[:, 1]
     record = result.stages["upright"] = {"angle": float(np.degrees(np.arccos(np.clip(up_h @ up_o, -1.0, 1.0)))),
                                          "person_px": person_height_px(ph, obs.camera, obs.scale)}
-    if not options.upright_min_deg <= record["angle"] < options.upright_max_deg \
-            or 0 < options.upright_max_person_px <= record["person_px"]:
+    if not upright_applies(record["angle"], record["person_px"], options):
         return None
     human = result.stages["human"]
     Q, info, tv = upright_human(h, obs, options, ph, human.get("posture", "standing"), up_o)
@@ -113,6 +112,17 @@ def _upright(h, ph, t, po, obs, options, result):
     human["posture"] = info["posture"]
     result.terms.update({f"human/{k}": v for k, v in tv.items()})
     return Q
+
+
+def upright_applies(angle_deg, person_px, options):
+    """Whether the upright stages run for a person whose up axis is
+    ``angle_deg`` degrees from the searched object's and who would stand
+    ``person_px`` pixels tall upright (at 256 px): the angle is
+    ``upright_min_deg`` or more but less than ``upright_max_deg``, and the
+    person is shorter than ``upright_max_person_px`` (0: any height)."""
+    if not options.upright_min_deg <= angle_deg < options.upright_max_deg:
+        return False
+    return not 0 < options.upright_max_person_px <= person_px
 
 
 def _fails_on_a_tiny_object_mask(result, obs, options):
