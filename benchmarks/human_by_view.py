@@ -4,7 +4,9 @@
 
 For the test scenes of a ``sqfit synth`` dataset that a ``sqfit batch``
 folder fitted: the human Chamfer mean and median (cm, as ``sqfit eval``'s
-column) of the people nearer than ``--far-m`` (5) metres to the camera and
+column), as fitted and scaled about the camera's centre to the true
+distance (which leaves its image as it is: what is left is the pose's),
+of the people nearer than ``--far-m`` (5) metres to the camera and
 of those as far or farther, overall and by the view's elevation: 90
 degrees less the angle between the line of sight to the true pelvis and the
 true person's up axis (0: seen level, 90: from straight above or below).
@@ -19,26 +21,32 @@ from pathlib import Path
 import numpy as np
 
 import sqfit
-from sqfit.evaluation.metrics import chamfer_cm, height_scale
+from sqfit.evaluation.metrics import chamfer_cm, height_scale, transform_records
 from sqfit.fit.context import root_matrix
 
 ELEVATION_BINS = (0, 15, 30, 45, 60, 90.01)
 
 
 def scene_row(gt, fit):
-    """``(human CD cm, true depth m, view elevation deg)`` of one scene."""
+    """``(human CD cm, true depth m, view elevation deg, human CD cm at the
+    true distance)`` of one scene."""
     p = gt["human"]["parameters"]
     ray = np.array([p["tx"], p["ty"], p["tz"]])
     up = np.asarray(root_matrix(p))[:, 1]
     elevation = 90.0 - np.degrees(np.arccos(abs(up @ ray) / np.linalg.norm(ray)))
-    cd = chamfer_cm(fit["human"]["primitives"], gt["human"]["primitives"], height_scale(gt))
-    return cd, p["tz"], elevation
+    fh, gh = fit["human"]["primitives"], gt["human"]["primitives"]
+    centre = [np.linalg.norm(np.mean([q["translation"] for q in rec], axis=0)) for rec in (gh, fh)]
+    moved = transform_records(fh, centre[0] / centre[1], np.eye(3), np.zeros(3))
+    cd = [chamfer_cm(rec, gh, height_scale(gt)) for rec in (fh, moved)]
+    return cd[0], p["tz"], elevation, cd[1]
 
 
-def _line(name, cd):
-    if not len(cd):
-        return f"| {name} | 0 | | |"
-    return f"| {name} | {len(cd)} | {cd.mean():.1f} | {np.median(cd):.1f} |"
+def _line(name, x):
+    if not len(x):
+        return f"| {name} | 0 | | | | |"
+    cd, moved = x[:, 0], x[:, 3]
+    return (f"| {name} | {len(x)} | {cd.mean():.1f} | {np.median(cd):.1f} | {moved.mean():.1f} | "
+            f"{np.median(moved):.1f} |")
 
 
 def main(argv=None):
@@ -61,13 +69,13 @@ def main(argv=None):
     far = x[:, 1] >= args.far_m
     print(f"{len(x)} fitted scenes; far people ({args.far_m:g} m or more) by category: "
           + ", ".join(f"{c} {n}" for c, n in far_categories.most_common() if n))
-    print("\n| people | n | human CD mean | median |\n|---|---|---|---|")
-    print(_line("all", x[:, 0]))
+    print("\n| people | n | human CD mean | median | at the true distance: mean | median |\n|---|---|---|---|---|---|")
+    print(_line("all", x))
     for label, m in ((f"nearer than {args.far_m:g} m", ~far), (f"{args.far_m:g} m or more", far)):
-        print(_line(label, x[m, 0]))
+        print(_line(label, x[m]))
         for lo, hi in zip(ELEVATION_BINS[:-1], ELEVATION_BINS[1:]):
             b = m & (x[:, 2] >= lo) & (x[:, 2] < hi)
-            print(_line(f"... seen {lo:g} to {min(hi, 90):.0f} degrees from above or below", x[b, 0]))
+            print(_line(f"... seen {lo:g} to {min(hi, 90):.0f} degrees from above or below", x[b]))
 
 
 if __name__ == "__main__":
