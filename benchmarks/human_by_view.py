@@ -24,6 +24,8 @@ import sqfit
 from sqfit.evaluation.metrics import chamfer_cm, height_scale, transform_records
 from sqfit.fit.context import root_matrix
 
+from object_distance import centre
+
 ELEVATION_BINS = (0, 15, 30, 45, 60, 90.01)
 
 
@@ -35,8 +37,8 @@ def scene_row(gt, fit):
     up = np.asarray(root_matrix(p))[:, 1]
     elevation = 90.0 - np.degrees(np.arccos(abs(up @ ray) / np.linalg.norm(ray)))
     fh, gh = fit["human"]["primitives"], gt["human"]["primitives"]
-    centre = [np.linalg.norm(np.mean([q["translation"] for q in rec], axis=0)) for rec in (gh, fh)]
-    moved = transform_records(fh, centre[0] / centre[1], np.eye(3), np.zeros(3))
+    k = np.linalg.norm(centre(gh)) / np.linalg.norm(centre(fh))
+    moved = transform_records(fh, k, np.eye(3), np.zeros(3))  # about the camera's centre
     cd = [chamfer_cm(rec, gh, height_scale(gt)) for rec in (fh, moved)]
     return cd[0], p["tz"], elevation, cd[1]
 

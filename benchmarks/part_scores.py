@@ -62,8 +62,8 @@ def common_state_errors(category, gt, errors):
 def by_rotation(folder, s):
     """Print the part median per leaf of the fits in each rotation-error bin."""
     rows = [(r, e, c) for p, r, _, cs in s.values() for e, c in zip(p, cs)]
-    print(f"\n{Path(folder).name}, by the fit's rotation error:\n\n| rotation error (deg) | leaves | part median / mean | "
-          "common state's median / mean |\n|---|---|---|---|")
+    print(f"\n{Path(folder).name}, by the fit's rotation error:\n\n"
+          "| rotation error (deg) | leaves | part median / mean | common state's median / mean |\n|---|---|---|---|")
     for lo, hi in zip(ROTATION_BINS[:-1], ROTATION_BINS[1:]):
         sel = [(e, c) for r, e, c in rows if lo <= r < hi or (hi == ROTATION_BINS[-1] and r == hi)]
         if sel:

@@ -80,13 +80,10 @@ def _object_and_joint(h, ph, t, obs, options, result):
 
 
 def _upright(h, ph, t, po, obs, options, result):
-    """Stages upright_pose and upright_mask, when their conditions hold, the
-    person's and the searched object's up axes are ``upright_min_deg`` or
-    more apart but less than ``upright_max_deg`` (farther apart, the
-    object's up axis is more likely wrong than the person's) and the
-    person, upright, would stand less than
-    ``upright_max_person_px`` tall in the image
-    (:func:`~sqfit.fit.scene.person_height_px`; 0: any height):
+    """Stages upright_pose and upright_mask, when their conditions hold and
+    :func:`upright_applies` to the angle between the person's and the
+    searched object's up axes and the person's upright height in the image
+    (:func:`~sqfit.fit.scene.person_height_px`):
     :func:`~sqfit.fit.human.upright_human`.  A small person's tilt toward
     the camera is weakly seen: nearer and tilted, the body's image barely
     changes.  Records ``result.stages["upright"]`` (the angle, the person's
@@ -119,7 +116,9 @@ def upright_applies(angle_deg, person_px, options):
     ``angle_deg`` degrees from the searched object's and who would stand
     ``person_px`` pixels tall upright (at 256 px): the angle is
     ``upright_min_deg`` or more but less than ``upright_max_deg``, and the
-    person is shorter than ``upright_max_person_px`` (0: any height)."""
+    person is shorter than ``upright_max_person_px`` (0: any height).
+    Farther apart than ``upright_max_deg``, the object's up axis is more
+    likely wrong than the person's."""
     if not options.upright_min_deg <= angle_deg < options.upright_max_deg:
         return False
     return not 0 < options.upright_max_person_px <= person_px

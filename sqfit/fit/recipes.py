@@ -28,8 +28,9 @@ The stages run in the order of :data:`STAGES`
    ``FitOptions.upright``): for a floor-standing object whose up axis is
    ``upright_min_deg`` or more but less than ``upright_max_deg`` from the
    person's, and a person who would stand less than
-   ``upright_max_person_px`` tall in the image (a far one), the person's two stages again, turned to the object's up axis
-   and drawn toward it, in every posture; kept if the cost (the person's
+   ``upright_max_person_px`` tall in the image (a far one), the person's
+   two stages again, turned to the object's up axis and drawn toward it,
+   in every posture; kept if the cost (the person's
    terms and the shared up axis) is lower than the person's before, and
    then the object is searched again from it.
 6. ``joint``: the object with the person's root, kept only if it does not
@@ -142,7 +143,8 @@ STARTS = {
     "previous": "the previous stage",
     "upright": "the fitted person turned about the pelvis until its up axis is the searched object's, in each "
                "posture (when the two are upright_min_deg or more but less than upright_max_deg apart and the "
-               "person would stand less than upright_max_person_px tall); the object is searched again when the person is kept",
+               "person would stand less than upright_max_person_px tall); the object is searched again when the "
+               "person is kept",
     "hypotheses": "rotation hypotheses about the up axis, each at its mask-area depth (and at the nearest keypoint's "
                   "or wrist's); with the regressor, its most probable yaws at its elevation and the usual ones, "
                   "with its size and part states; an object that may lie flat, when no hand likely holds it, "
