@@ -12,8 +12,9 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ("uncertainty_analysis.ipynb", "calibration.ipynb")
 # what a test run sets after a notebook's "parameters" cell (as papermill
 # would): the calibration notebook's 18 fits and posteriors take about four
-# minutes, a quarter of the suite; six of them exercise every cell
-OVERRIDES = {"calibration.ipynb": "SCENES = 6"}
+# minutes, a quarter of the suite, and four of them exercise every cell; the
+# uncertainty notebook's chains are cut to the sampler's pilot length
+OVERRIDES = {"calibration.ipynb": "SCENES = 4", "uncertainty_analysis.ipynb": "NSTEPS = 60"}
 
 
 def _with_overrides(nb, name):
@@ -54,4 +55,4 @@ def test_notebook_runs(name, tmp_path):
         assert text.count("flip probability") >= 2
     else:
         assert "in 90% interval" in text and "depth" in text
-        assert 0 < text.count("  flip p ") <= 6  # one line per scene: the override held
+        assert 0 < text.count("  flip p ") <= 4  # one line per scene: the override held

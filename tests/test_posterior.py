@@ -206,8 +206,11 @@ def test_human_root_sampled_with_its_keypoints():
     test = sqfit.datasets.load(sample_path(), "test")
     s = test[test.ids.index("trashcan_0000")]
     r = sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera)
-    sharp = sqfit.sample(r, nsteps=40, rng=0, human=True, keypoint_noise_px=2.0)
-    loose = sqfit.sample(r, nsteps=40, rng=0, human=True, keypoint_noise_px=16.0)
+    # one yaw mode and short mode searches: the person's spread, not the object's modes, is tested here
+    quick = dict(nsteps=40, rng=0, human=True, mode_yaws_deg=(0.0,), pilot_steps=20, mode_evals=60, pilot_draws=200,
+                 proposal_draws=200)
+    sharp = sqfit.sample(r, keypoint_noise_px=2.0, **quick)
+    loose = sqfit.sample(r, keypoint_noise_px=16.0, **quick)
     assert sharp.names[-6:] == ["human.rot_x", "human.rot_y", "human.rot_z", "human.tx", "human.ty", "human.tz"]
     # the keypoints hold the person: the sharper they are, the narrower its depth
     width = {k: p.intervals()["human.tz"]["95%"] - p.intervals()["human.tz"]["5%"] for k, p in

@@ -15,7 +15,7 @@ from sqfit.geometry.rotations import matrix_from_axis_angle, rotation_angle_betw
 from sqfit.geometry.view import view_angles, view_rotation
 from sqfit.regressor import ModelError, Regression, Regressor, load_model, regress
 from sqfit.regressor.features import BLOCKS, FEATURE_VERSION, LENGTH, features
-from sqfit.regressor.model import YAW_BINS, fit_ridge, soft_labels
+from sqfit.regressor.model import YAW_BINS, fit_ridge, fit_softmax, soft_labels, softmax_probs, with_bias
 from sqfit.regressor.targets import sample_targets
 from sqfit.regressor.training import train
 
@@ -201,6 +201,23 @@ def test_the_fit_starts_from_the_regressor_and_can_do_without(embedded):
     assert math.degrees(rotation_angle_between(R, only.regression.rotation)) < 1e-3
     with pytest.raises(ModelError, match="sqfit train-regressor"):
         sqfit.fit(s.image, s.masks, s.category, s.keypoints, s.camera, regressor_model="/nonexistent/m.npz")
+
+
+def test_categories_without_samples_do_not_change_the_softmax():
+    """Categories absent from the training set keep zero weights, and the
+    weights of the others are those of a model that knows only them."""
+    rng = np.random.default_rng(4)
+    Z = with_bias(rng.normal(size=(40, 6)))
+    theta = np.arctan2(Z[:, 1], Z[:, 0]) % (2 * np.pi)  # a yaw the features tell
+    cats = np.where(np.arange(40) < 25, 3, 7)
+    Y = soft_labels(theta)
+    W0, Wc = fit_softmax(Z, cats, Y, (1e-3, 1e-2), 18)
+    assert not Wc[[c for c in range(18) if c not in (3, 7)]].any()
+    W0_two, Wc_two = fit_softmax(Z, np.where(cats == 3, 0, 1), Y, (1e-3, 1e-2), 2)
+    np.testing.assert_allclose(W0, W0_two, atol=1e-8)
+    np.testing.assert_allclose(Wc[[3, 7]], Wc_two, atol=1e-8)
+    P = softmax_probs(Z, cats, W0, Wc)
+    assert np.mean(np.sum(Y * np.log(P), axis=1)) > np.log(1.0 / YAW_BINS) + 0.5  # it learnt the yaw
 
 
 def test_train_regressor_command(small, tmp_path):

@@ -71,32 +71,33 @@ def with_bias(Z):
 def fit_softmax(Z, cats, Y, penalties, n_categories, maxiter=300):
     """Shared and per-category softmax weights ``(W0 (d, k), Wc (C, d, k))``
     minimising the mean cross-entropy against soft labels ``Y`` plus
-    ``penalties[0] |W0|^2 + penalties[1] sum |Wc|^2``."""
+    ``penalties[0] |W0|^2 + penalties[1] sum |Wc|^2``.  A category without
+    samples keeps ``Wc = 0`` (its minimum), so only the others are optimised:
+    training on a few categories does not pay for all of them."""
     n, d = Z.shape
     k = Y.shape[1]
-    groups = [np.flatnonzero(cats == c) for c in range(n_categories)]
+    present = [c for c in range(n_categories) if np.any(cats == c)]
+    groups = [np.flatnonzero(cats == c) for c in present]
     size = d * k
 
     def f(w):
-        W0, Wc = w[:size].reshape(d, k), w[size:].reshape(n_categories, d, k)
+        W0, Wc = w[:size].reshape(d, k), w[size:].reshape(len(present), d, k)
         logits = Z @ W0
-        for c, g in enumerate(groups):
-            if len(g):
-                logits[g] += Z[g] @ Wc[c]
+        for j, g in enumerate(groups):
+            logits[g] += Z[g] @ Wc[j]
         P = _softmax(logits)
         loss = -np.sum(Y * np.log(P + 1e-300)) / n
         G = (P - Y) / n
-        gWc = np.zeros_like(Wc)
-        for c, g in enumerate(groups):
-            if len(g):
-                gWc[c] = Z[g].T @ G[g]
+        gWc = np.stack([Z[g].T @ G[g] for g in groups]) if groups else np.zeros_like(Wc)
         loss += penalties[0] * np.sum(W0**2) + penalties[1] * np.sum(Wc**2)
         grad = np.r_[(Z.T @ G + 2 * penalties[0] * W0).ravel(), (gWc + 2 * penalties[1] * Wc).ravel()]
         return loss, grad
 
-    res = minimize(f, np.zeros(size * (1 + n_categories)), jac=True, method="L-BFGS-B",
+    res = minimize(f, np.zeros(size * (1 + len(present))), jac=True, method="L-BFGS-B",
                    options={"maxiter": maxiter})
-    return res.x[:size].reshape(d, k), res.x[size:].reshape(n_categories, d, k)
+    Wc = np.zeros((n_categories, d, k))
+    Wc[present] = res.x[size:].reshape(len(present), d, k)
+    return res.x[:size].reshape(d, k), Wc
 
 
 def softmax_probs(Z, cats, W0, Wc):
