@@ -26,6 +26,7 @@ import platform
 import time
 import traceback
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -286,55 +287,80 @@ def _local_outcomes(tasks, workers, fn=fit_sample, groups=None) -> Iterator[dict
     an innocent sample cannot die beside the culprit again; a sample that
     breaks the pool twice is reported as failed."""
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    for v in _THREAD_VARS:  # one thread per worker: the processes are the parallelism
-        os.environ[v] = "1"
     tasks = list(tasks)
     queue = _GroupQueue(tasks, groups if groups is not None else range(len(tasks)))
     crashes = {}
     suspects = []  # samples in flight when a worker died: retried one at a time
-    pool = None
-    try:
+    with _one_thread_each():
         while queue or suspects:
             pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
             running = {}
-            freed = [None] * workers  # the groups of the workers that just finished
             try:
-                while queue or suspects or running:
-                    if suspects:
-                        # alone, so that a sample that kills its worker takes no other sample with it
-                        if not running:
-                            t, g = suspects.pop(0)
-                            running[pool.submit(fn, *t)] = (t, g)
-                    while queue and not suspects and len(running) < workers:
-                        # with at most `workers` in flight, the task goes to the worker that just finished
-                        t, g = queue.take(freed.pop(0) if freed else None, {g for _, g in running.values()})
-                        running[pool.submit(fn, *t)] = (t, g)
-                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        o = f.result()  # BrokenProcessPool when a worker died
-                        freed.append(running.pop(f)[1])
-                        yield o
+                yield from _pool_outcomes(pool, running, queue, suspects, workers, fn)
             except BrokenProcessPool:
-                for f, (t, g) in running.items():
-                    if f.done() and not f.cancelled() and f.exception() is None:
-                        yield f.result()  # finished before the pool broke
-                        continue
-                    crashes[t[2]] = crashes.get(t[2], 0) + 1
-                    if crashes[t[2]] >= 2:
-                        yield {"id": t[2], "ok": False, "result": None,
-                               "error": {"kind": "worker died",
-                                         "message": "the worker process died twice on this sample "
-                                                    "(a crash or the out-of-memory killer)"},
-                               "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": platform.node()}}
-                    else:
-                        suspects.append((t, g))
+                yield from _salvage(running, crashes, suspects)
                 log.warning("a worker process died; restarting the pool")
             finally:
                 _stop_pool(pool)
+
+
+def _pool_outcomes(pool, running, queue, suspects, workers, fn):
+    """The outcomes of one pool until the tasks run out or a worker dies
+    (BrokenProcessPool); ``running`` (``{future: (task, group)}``) holds
+    the samples in flight."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    freed = [None] * workers  # the groups of the workers that just finished
+    while queue or suspects or running:
+        if suspects:
+            # alone, so that a sample that kills its worker takes no other sample with it
+            if not running:
+                t, g = suspects.pop(0)
+                running[pool.submit(fn, *t)] = (t, g)
+        while queue and not suspects and len(running) < workers:
+            # with at most `workers` in flight, the task goes to the worker that just finished
+            t, g = queue.take(freed.pop(0) if freed else None, {g for _, g in running.values()})
+            running[pool.submit(fn, *t)] = (t, g)
+        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        for f in finished:
+            o = f.result()  # BrokenProcessPool when a worker died
+            freed.append(running.pop(f)[1])
+            yield o
+
+
+def _salvage(running, crashes, suspects):
+    """After a worker died, the samples that were in flight (``running``):
+    the outcomes of those that finished, a failed outcome for a sample that
+    has now broken the pool twice (``crashes`` counts per id), and the
+    others appended to ``suspects``."""
+    for f, (t, g) in running.items():
+        if f.done() and not f.cancelled() and f.exception() is None:
+            yield f.result()  # finished before the pool broke
+            continue
+        crashes[t[2]] = crashes.get(t[2], 0) + 1
+        if crashes[t[2]] >= 2:
+            yield {"id": t[2], "ok": False, "result": None,
+                   "error": {"kind": "worker died",
+                             "message": "the worker process died twice on this sample "
+                                        "(a crash or the out-of-memory killer)"},
+                   "run": {"seconds": 0.0, "peak_rss_mb": 0.0, "host": platform.node()}}
+        else:
+            suspects.append((t, g))
+
+
+@contextmanager
+def _one_thread_each():
+    """The BLAS and OpenMP thread variables at 1 inside, restored after:
+    the worker processes inherit them, and the processes are the
+    parallelism."""
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    for v in _THREAD_VARS:
+        os.environ[v] = "1"
+    try:
+        yield
     finally:
         for v, val in saved.items():
             if val is None:

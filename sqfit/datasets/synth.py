@@ -681,24 +681,8 @@ def _task(args):
     return scene.id, time.perf_counter() - t
 
 
-def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, train_fraction=0.7,
-               categories=None, progress=True):
-    """Generate a dataset folder (see docs/dataset.md).
-
-    Returns the dataset.json dict.  Raises FileExistsError when ``out``
-    already holds a dataset and ``overwrite`` is False.
-    """
-    import multiprocessing as mp
-    import os
-    import shutil
-    import time
-    from pathlib import Path
-
-    from .. import __version__
-    from .format import FORMAT_NAME, FORMAT_VERSION, write_json
-
-    out = Path(out)
-    cats = list(categories or CATEGORIES)
+def _check_synth_arguments(cats, per_category, seed, train_fraction):
+    """ValueError naming the first bad argument of :func:`synthesize`."""
     for c in cats:
         if c not in CATEGORIES:
             raise ValueError(f"unknown category {c!r}; valid: {', '.join(CATEGORIES)}")
@@ -708,6 +692,13 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
         raise ValueError(f"seed must be >= 0, got {seed}")
     if not (0.0 <= train_fraction <= 1.0):
         raise ValueError(f"train_fraction must lie in [0, 1], got {train_fraction}")
+
+
+def _prepare_folder(out, overwrite):
+    """Empty ``samples`` and ``splits`` folders under ``out``; a dataset
+    already there is removed only with ``overwrite``."""
+    import shutil
+
     if (out / "dataset.json").exists():
         if not overwrite:
             raise FileExistsError(f"{out} already holds a dataset; pass overwrite=True (--overwrite) to replace it")
@@ -716,8 +707,13 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
         (out / "dataset.json").unlink()
     (out / "samples").mkdir(parents=True, exist_ok=True)
     (out / "splits").mkdir(exist_ok=True)
-    tasks = [(c, i, int(seed), int(size), out) for c in cats for i in range(int(per_category))]
-    t0 = time.perf_counter()
+
+
+def _run_tasks(tasks, workers, progress):
+    """Each scene's seconds, the scenes made in ``workers`` processes."""
+    import multiprocessing as mp
+    import os
+
     bar = None
     if progress:
         from tqdm import tqdm
@@ -738,7 +734,12 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
                 bar.update()
     if bar:
         bar.close()
-    wall = time.perf_counter() - t0
+    return seconds
+
+
+def _write_splits(out, cats, per_category, seed, train_fraction):
+    """``splits/train.txt`` and ``splits/test.txt``; returns the counts per
+    category."""
     train, test, counts = [], [], {}
     for c in cats:
         tr, te = split_ids(c, int(per_category), seed, train_fraction)
@@ -747,6 +748,31 @@ def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, tr
         counts[c] = {"train": len(tr), "test": len(te)}
     (out / "splits" / "train.txt").write_text("".join(f"{i}\n" for i in train))
     (out / "splits" / "test.txt").write_text("".join(f"{i}\n" for i in test))
+    return counts
+
+
+def synthesize(out, per_category, seed, size=256, workers=1, overwrite=False, train_fraction=0.7,
+               categories=None, progress=True):
+    """Generate a dataset folder (see docs/dataset.md).
+
+    Returns the dataset.json dict.  Raises FileExistsError when ``out``
+    already holds a dataset and ``overwrite`` is False.
+    """
+    import time
+    from pathlib import Path
+
+    from .. import __version__
+    from .format import FORMAT_NAME, FORMAT_VERSION, write_json
+
+    out = Path(out)
+    cats = list(categories or CATEGORIES)
+    _check_synth_arguments(cats, per_category, seed, train_fraction)
+    _prepare_folder(out, overwrite)
+    tasks = [(c, i, int(seed), int(size), out) for c in cats for i in range(int(per_category))]
+    t0 = time.perf_counter()
+    seconds = _run_tasks(tasks, workers, progress)
+    wall = time.perf_counter() - t0
+    counts = _write_splits(out, cats, per_category, seed, train_fraction)
     meta = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,

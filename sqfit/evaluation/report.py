@@ -308,11 +308,29 @@ def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    summ = summaries(rows_by_label)
+    paths = [_per_category_plot(summaries(rows_by_label), out_dir, plt),
+             _visibility_plot(rows_by_label, out_dir, plt)]
+    p = _reliability_plot(rows_by_label, out_dir, plt)
+    if p is not None:
+        paths.append(p)
+    ds = Dataset(dataset, split)
+    for label in rows_by_label:
+        rows = sorted((r for r in rows_by_label[label] if r["success"] and r["object_chamfer_cm"] is not None),
+                      key=lambda r: r["object_chamfer_cm"])
+        if not rows:
+            continue
+        k = min(n_best, max(1, len(rows) // 2))
+        best, worst = rows[:k], (rows[-k:][::-1] if len(rows) > k else [])
+        p = out_dir / f"overlays_{_safe(label)}.png"
+        _overlay_grid(best, worst, ds, p, plt, label)
+        paths.append(p)
+    return paths
+
+
+def _per_category_plot(summ, out_dir, plt):
+    """per_category.png: four metrics per category, a bar per label."""
     labels = list(summ)
     cats = sorted({c for s in summ.values() for c in s["categories"]})
-    paths = []
-
     panels = (("object_chamfer_cm", "object Chamfer (cm)"), ("human_chamfer_cm", "human Chamfer (cm)"),
               ("rotation_error_deg", "object rotation error (deg)"), ("part_state_error", "part-state error"))
     fig, axes = plt.subplots(len(panels), 1, figsize=(max(8, 0.6 * len(cats) + 2), 3 * len(panels)), sharex=True)
@@ -330,10 +348,14 @@ def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
     p = out_dir / "per_category.png"
     fig.savefig(p, dpi=90)
     plt.close(fig)
-    paths.append(p)
+    return p
 
+
+def _visibility_plot(rows_by_label, out_dir, plt):
+    """visibility.png: object Chamfer and rotation error against the
+    object's visible fraction, a colour per label."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for label in labels:
+    for label in rows_by_label:
         rows = [r for r in rows_by_label[label] if r["success"] and r["visible_fraction_object"] is not None]
         vis = [r["visible_fraction_object"] for r in rows]
         for ax, m in zip(axes, ("object_chamfer_cm", "rotation_error_deg")):
@@ -348,23 +370,7 @@ def make_plots(rows_by_label, dataset, out_dir, split="test", n_best=4) -> list:
     p = out_dir / "visibility.png"
     fig.savefig(p, dpi=90)
     plt.close(fig)
-    paths.append(p)
-
-    p = _reliability_plot(rows_by_label, out_dir, plt)
-    if p is not None:
-        paths.append(p)
-    ds = Dataset(dataset, split)
-    for label in labels:
-        rows = sorted((r for r in rows_by_label[label] if r["success"] and r["object_chamfer_cm"] is not None),
-                      key=lambda r: r["object_chamfer_cm"])
-        if not rows:
-            continue
-        k = min(n_best, max(1, len(rows) // 2))
-        best, worst = rows[:k], (rows[-k:][::-1] if len(rows) > k else [])
-        p = out_dir / f"overlays_{_safe(label)}.png"
-        _overlay_grid(best, worst, ds, p, plt, label)
-        paths.append(p)
-    return paths
+    return p
 
 
 def _reliability_plot(rows_by_label, out_dir, plt):
