@@ -9,6 +9,7 @@ import sqfit
 from sqfit import Camera
 from sqfit.fit import FitOptions, terms
 from sqfit.fit.terms import image as image_terms
+from sqfit.geometry.superquadric import radial_distance
 from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
 from sqfit.observe.maps import outside_distance
 from sqfit.render import render
@@ -386,6 +387,28 @@ def test_interpenetration_term_alone_pushes_a_box_out():
     assert prob.terms(start)["pen"] > 1e-3
     assert prob.terms(xv)["pen"] < 1e-6
     assert xv[0] > start[0] and np.linalg.norm(xv - start) < 0.3
+
+
+def test_the_wrists_soft_distances_share_one_set_of_weights():
+    """Each wrist's soft distance and the nearer wrist's come from the same
+    surface weights: numeric and CasADi agree, each is within ``tau log n``
+    of the nearest primitive's distance, and the nearer wrist's is below
+    both wrists' own."""
+    boxes = {"a": (np.array([0.1, 0.15, 0.03]), np.array([0.2, 0.2]), np.array([0.0, 0.0, 2.5]), np.eye(3)),
+             "b": (np.array([0.3, 0.1, 0.1]), np.array([0.5, 0.5]), np.array([0.4, 0.1, 2.8]), np.eye(3))}
+    wrists = [(0.05, 0.3, 2.5), (0.9, 0.1, 2.7)]
+    w = terms.surface_weights(wrists, boxes, TAU)
+    each, nearer = terms.soft_min_distances(w, TAU), terms.soft_min_distance(w, TAU)
+    np.testing.assert_allclose(each, terms.contact_distances(wrists, boxes, TAU))
+    assert nearer == pytest.approx(terms.contact_distance(wrists, boxes, TAU))
+    hard = [min(float(np.ravel(radial_distance(np.array([p]), *b))[0]) for b in boxes.values()) for p in wrists]
+    for d, h in zip(each, hard):
+        assert h - TAU * np.log(len(boxes)) - 1e-9 <= d <= h + 1e-9
+    assert nearer < min(each)
+    x = ca.SX.sym("x", 3)
+    sym = terms.soft_min_distances(terms.surface_weights([tuple(x[k] for k in range(3)), wrists[1]], boxes, TAU), TAU)
+    f = ca.Function("f", [x], [ca.vertcat(*sym)])
+    np.testing.assert_allclose(np.asarray(f(wrists[0])).ravel(), each, rtol=1e-9)
 
 
 def test_reach_term_alone_brings_a_far_object_within_reach():

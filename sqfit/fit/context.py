@@ -229,13 +229,20 @@ class TermContext:
     object: ObjectPose | None = None
 
     @cached_property
+    def wrist_weights(self):
+        """The wrists' :func:`~sqfit.fit.terms.formulas.surface_weights` on
+        the object, shared by :attr:`wrist_distance` and
+        :attr:`wrist_distances`."""
+        return terms.surface_weights(self.human.wrists, self.object.raw, self.options.contact_tau_m)
+
+    @cached_property
     def wrist_distance(self):
         """Soft-minimum distance (metres) of the nearer wrist to the object's
         surface (the contact terms without ``contact_gating``)."""
-        return terms.contact_distance(self.human.wrists, self.object.raw, self.options.contact_tau_m)
+        return terms.soft_min_distance(self.wrist_weights, self.options.contact_tau_m)
 
     @cached_property
     def wrist_distances(self):
         """Soft-minimum distance (metres) of each wrist (left, right) to the
         object's surface."""
-        return terms.contact_distances(self.human.wrists, self.object.raw, self.options.contact_tau_m)
+        return terms.soft_min_distances(self.wrist_weights, self.options.contact_tau_m)

@@ -27,7 +27,8 @@ from .formulas import (COARSE_ETA, COARSE_OMEGA, SAMPLE_ETA, SAMPLE_OMEGA, below
                        human_keypoints_3d, interpenetration_residuals, keypoint_residuals, level_residuals,
                        object_part_centres, outside_residual, penetration_depth, pose_prior_residuals,
                        primitive_samples, reach_residuals, sample_projections, scale_prior_residuals,
-                       shared_up_residuals, silhouette_residuals, soft_coverage, up_residuals)
+                       shared_up_residuals, silhouette_residuals, soft_coverage, soft_min_distance,
+                       soft_min_distances, surface_weights, up_residuals)
 from .registry import TERMS, Term, register, sum_of_squares
 from . import image, interaction, priors  # noqa: F401  (they register their terms)
 
@@ -37,4 +38,4 @@ __all__ = ["TERMS", "Term", "register", "sum_of_squares", "COARSE_ETA", "COARSE_
            "interpenetration_residuals", "keypoint_residuals", "level_residuals", "object_part_centres",
            "outside_residual", "penetration_depth", "pose_prior_residuals", "primitive_samples", "reach_residuals",
            "sample_projections", "scale_prior_residuals", "shared_up_residuals", "silhouette_residuals",
-           "soft_coverage", "up_residuals"]
+           "soft_coverage", "soft_min_distance", "soft_min_distances", "surface_weights", "up_residuals"]

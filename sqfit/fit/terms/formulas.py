@@ -254,10 +254,11 @@ def primitive_from_vector(v):
     return v[0:3], v[3:5], v[5:8], ops.matrix3([v[8 + k] for k in range(9)])
 
 
-def _surface_weights(points, raw, tau):
+def surface_weights(points, raw, tau):
     """Per point, ``sum exp(-d / tau)`` over the primitives of ``raw`` of its
     EMS radial distances ``d`` (numeric points: all at once per primitive;
-    CasADi points: one at a time)."""
+    CasADi points: one at a time): what :func:`soft_min_distances` and
+    :func:`soft_min_distance` take, computed once for both."""
     def weights(pts):
         acc = None
         for size, eps, t, R in raw.values():
@@ -271,6 +272,21 @@ def _surface_weights(points, raw, tau):
     return flat([weights(np.asarray(points, float).reshape(-1, 3))])
 
 
+def soft_min_distances(weights, tau):
+    """Each point's soft-minimum distance ``-tau log w`` from its
+    :func:`surface_weights` ``w``."""
+    return [-tau * ops_for(w).log(w + 1e-200) for w in weights]
+
+
+def soft_min_distance(weights, tau):
+    """The soft minimum over all the points of :func:`soft_min_distances`:
+    ``-tau log sum w``."""
+    total = weights[0]
+    for x in weights[1:]:
+        total = total + x
+    return -tau * ops_for(total).log(total + 1e-200)
+
+
 def contact_distances(points, raw, tau):
     """The soft-minimum distance (metres) from each of ``points`` to the
     surface of the nearest primitive of ``raw`` ``{name: (size, eps, t,
@@ -278,17 +294,13 @@ def contact_distances(points, raw, tau):
     radial distance ``d`` (along the ray through a primitive's centre, from
     the superquadric's own implicit function), smooth for CasADi (at most
     14 m, so an object far from a hand cannot overflow)."""
-    return [-tau * ops_for(w).log(w + 1e-200) for w in _surface_weights(points, raw, tau)]
+    return soft_min_distances(surface_weights(points, raw, tau), tau)
 
 
 def contact_distance(points, raw, tau):
     """The soft minimum over all of ``points`` (the wrists) of
     :func:`contact_distances`: the nearest point's distance to the object."""
-    w = _surface_weights(points, raw, tau)
-    total = w[0]
-    for x in w[1:]:
-        total = total + x
-    return -tau * ops_for(total).log(total + 1e-200)
+    return soft_min_distance(surface_weights(points, raw, tau), tau)
 
 
 def quadrature(a, b):
