@@ -9,8 +9,8 @@ import sqfit
 from sqfit import Camera
 from sqfit.fit import FitOptions, terms
 from sqfit.fit.terms import image as image_terms
-from sqfit.geometry.superquadric import radial_distance
 from sqfit.fit.problem import DenseEvaluator, Inputs, LeastSquares, bilinear, dt_lookup
+from sqfit.geometry.superquadric import radial_distance
 from sqfit.observe.maps import outside_distance
 from sqfit.render import render
 

@@ -13,7 +13,8 @@ NOTEBOOKS = ("uncertainty_analysis.ipynb", "calibration.ipynb")
 # what a test run sets after a notebook's "parameters" cell (as papermill
 # would): the calibration notebook's 18 fits and posteriors take about four
 # minutes, a quarter of the suite, and four of them exercise every cell; the
-# uncertainty notebook's chains are cut to the sampler's pilot length
+# uncertainty notebook's chains run 60 steps, just past the sampler's
+# 50-step pilot, so that its modes still stop or go on as they would
 OVERRIDES = {"calibration.ipynb": "SCENES = 4", "uncertainty_analysis.ipynb": "NSTEPS = 60"}
 
 
