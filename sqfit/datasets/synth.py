@@ -495,76 +495,115 @@ def _counter_between(eye, person, rng):
     return furniture.counter((at[0], at[2]), _yaw_facing(to), rng.uniform(0.5, 0.95), rng.uniform(0.6, 1.2))
 
 
-def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
-    """Generate one scene (deterministic in ``(category, index, seed)``)."""
-    if category not in CATEGORIES:
-        raise ValueError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
-    rng = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index)])
-    # the scene's kind and its camera's band, on a stream of their own so
-    # that the other scenes are drawn as before
-    side = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index), 7])
-    apart, odd_camera = side.random() < NONCONTACT_FRACTION, side.random() < ODD_CAMERA_FRACTION
-    # postures and furniture, on a third stream (the scenes without them are drawn as before)
-    third = np.random.default_rng([int(seed), CATEGORIES.index(category), int(index), 11])
-    seated_apart, seated_watch, kneel, occluder = (third.random() < f for f in (
-        SEATED_APART_FRACTION, SEATED_WATCH_FRACTION, KNEEL_FRACTION, OCCLUDER_FRACTION))
-    h = _human()
-    obj = jittered_template(category, rng)
-    po = _object_world(obj, rng)
-    ph, info, world_f = _interaction(obj, po, rng, third, apart, seated_apart, seated_watch, kneel)
+def _streams(category, index, seed):
+    """The scene's random streams and what the side and third streams draw.
+
+    ``rng`` draws the object, the person and the view; the scene's kind and
+    its camera's band come from a stream of their own (``side``), postures
+    and furniture from a third (``third``), so that the scenes without them
+    are drawn as they were before those existed.  Returns ``(rng, side,
+    third, flags)``, flags a dict of booleans."""
+    key = [int(seed), CATEGORIES.index(category), int(index)]
+    rng = np.random.default_rng(key)
+    side = np.random.default_rng([*key, 7])
+    flags = {"apart": side.random() < NONCONTACT_FRACTION, "odd_camera": side.random() < ODD_CAMERA_FRACTION}
+    third = np.random.default_rng([*key, 11])
+    for name, share in (("seated_apart", SEATED_APART_FRACTION), ("seated_watch", SEATED_WATCH_FRACTION),
+                        ("kneel", KNEEL_FRACTION), ("occluder", OCCLUDER_FRACTION)):
+        flags[name] = third.random() < share
+    return rng, side, third, flags
+
+
+def _to_camera(P, R_wc, t_wc):
+    """A copy of the parameters ``P`` with its root pose in the camera's frame."""
+    Pc = P.copy()
+    R = matrix_from_axis_angle([P[f"rot_{a}"].value for a in "xyz"])
+    set_root_pose(Pc, *world_to_camera_pose(R, [P[f"t{a}"].value for a in "xyz"], R_wc, t_wc))
+    return Pc
+
+
+def _elevation(rng, side, odd_camera, interaction):
+    """A camera elevation (radians): -10..40 degrees, or for an odd camera
+    a low (-25..-10) or a high (40..65) one; above the table of a watched
+    object."""
+    el = rng.uniform(-10, 40) * RAD
+    if odd_camera:
+        el = (rng.uniform(-25, -10) if side.random() < 0.5 else rng.uniform(40, 65)) * RAD
+    if interaction == "watch":  # an object on a table: a camera below its top sees only the table
+        el = _above_table(el)
+    return el
+
+
+def _eye_in_view(centre, dist, az, el, pts_h, pts_o, world_o, cam):
+    """The camera's position and pose at azimuth ``az`` and elevation
+    ``el``: ``dist`` from ``centre``, moved back until at least half of
+    each model's points are in view and the eye is outside the object.
+    Returns ``(eye, R_wc, t_wc, dist)``."""
+    for _ in range(8):
+        eye = centre + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+        R_wc, t_wc = look_at(eye, centre)
+        ch, co = pts_h @ R_wc.T + t_wc, pts_o @ R_wc.T + t_wc
+        inside = any(float(p.implicit(eye[None])[0]) < 1.2 for p in world_o.primitives.values())
+        if _visible_fraction(ch, cam) >= 0.5 and _visible_fraction(co, cam) >= 0.5 and not inside:
+            break
+        dist *= 1.15
+    return eye, R_wc, t_wc, dist
+
+
+def _choose_view(h, obj, ph, po, world_f, cam, rng, side, third, flags):
+    """Up to 12 cameras on a full circle of azimuth, the first that sees at
+    least 30% of the person and of the object (a counter between person and
+    camera in the occluder scenes, dropped once it hid too much); else the
+    last.  Returns ``(view, attempts)``, view a dict of the posed models in
+    the camera's frame, the furniture, the angles, the distance, the
+    visible fractions and the depth-tested render."""
     world_h, world_o = h.pose(ph), obj.pose(po)
     pts_h, pts_o = _points(world_h), _points(world_o)
-
-    # camera: full circle of azimuth, elevation -10..40 deg, distance so that
-    # at least half of each is in view and neither hides the other entirely
-    f = constants.default_focal(size, size) * rng.uniform(0.85, 1.2)
-    K = np.array([[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1.0]])
-    cam = Camera(K, size, size)
     allp = np.vstack([pts_h, pts_o])
     centre = 0.5 * (pts_h.mean(0) + pts_o.mean(0)) + rng.normal(0, 0.05, 3)
     radius = np.linalg.norm(allp - centre, axis=1).max()
-    fov = 2 * math.atan(0.5 * size / f)
-    def to_camera(P, R_wc, t_wc):
-        Pc = P.copy()
-        R = matrix_from_axis_angle([P[f"rot_{a}"].value for a in "xyz"])
-        set_root_pose(Pc, *world_to_camera_pose(R, [P[f"t{a}"].value for a in "xyz"], R_wc, t_wc))
-        return Pc
-
-    chosen = None
+    fov = 2 * math.atan(0.5 * cam.width / cam.K[0, 0])
+    occluder = flags["occluder"]
     for attempt in range(12):
         az = rng.uniform(-math.pi, math.pi)
-        el = rng.uniform(-10, 40) * RAD
-        if odd_camera:  # a low (-25..-10 deg) or a high (40..65 deg) camera
-            el = (rng.uniform(-25, -10) if side.random() < 0.5 else rng.uniform(40, 65)) * RAD
-        if obj.interaction == "watch":  # an object on a table: a camera below its top sees only the table
-            el = _above_table(el)
+        el = _elevation(rng, side, flags["odd_camera"], obj.interaction)
         dist = radius / math.sin(fov / 2) * rng.uniform(0.75, 1.05)
-        for _ in range(8):
-            eye = centre + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
-            R_wc, t_wc = look_at(eye, centre)
-            ch, co = pts_h @ R_wc.T + t_wc, pts_o @ R_wc.T + t_wc
-            inside = any(float(p.implicit(eye[None])[0]) < 1.2 for p in world_o.primitives.values())
-            if _visible_fraction(ch, cam) >= 0.5 and _visible_fraction(co, cam) >= 0.5 and not inside:
-                break
-            dist *= 1.15
-        ph_c, po_c = to_camera(ph, R_wc, t_wc), to_camera(po, R_wc, t_wc)
+        eye, R_wc, t_wc, dist = _eye_in_view(centre, dist, az, el, pts_h, pts_o, world_o, cam)
+        ph_c, po_c = _to_camera(ph, R_wc, t_wc), _to_camera(po, R_wc, t_wc)
         mh, mo = h.pose(ph_c), obj.pose(po_c)
         extra = _counter_between(eye, pts_h.mean(0), third) if occluder else []
         fur = furniture.moved(world_f + extra, R_wc, t_wc)
         seen = render(_models(mh, mo, list(fur)), cam)  # the image's render, made once
         vis_h, vis_o = visible_fractions(seen.instance, list(mh.primitives.values()),
                                          list(mo.primitives.values()), cam)
-        chosen = (ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o, seen)
+        view = dict(ph=ph_c, po=po_c, mh=mh, mo=mo, fur=fur, az=az, el=el, dist=dist, vis_h=vis_h, vis_o=vis_o,
+                    seen=seen)
         if vis_o >= 0.3 and vis_h >= 0.3:
             break
         occluder = False  # it hid too much: the next cameras go without it
-    ph_c, po_c, mh, mo, fur, az, el, dist, vis_h, vis_o, seen = chosen
-    info["contact"] = hand_contact(mh, mo)
-    info["occluder"] = bool(len(fur) > len(world_f))
-    view = dict(azimuth_deg=math.degrees(az), elevation_deg=math.degrees(el), distance_m=float(dist),
-                visible_fraction_human=float(vis_h), visible_fraction_object=float(vis_o), attempts=attempt + 1)
-    return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, ph_c, po_c, mh, mo, cam,
-                   {**info, **view}, fur, third, seen)
+    return view, attempt + 1
+
+
+def make_scene(category, index, seed, size=256, noise=NoiseModel()) -> Scene:
+    """Generate one scene (deterministic in ``(category, index, seed)``)."""
+    if category not in CATEGORIES:
+        raise ValueError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+    rng, side, third, flags = _streams(category, index, seed)
+    h = _human()
+    obj = jittered_template(category, rng)
+    po = _object_world(obj, rng)
+    ph, info, world_f = _interaction(obj, po, rng, third, flags["apart"], flags["seated_apart"],
+                                     flags["seated_watch"], flags["kneel"])
+    f = constants.default_focal(size, size) * rng.uniform(0.85, 1.2)
+    cam = Camera(np.array([[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1.0]]), size, size)
+    v, attempts = _choose_view(h, obj, ph, po, world_f, cam, rng, side, third, flags)
+    info["contact"] = hand_contact(v["mh"], v["mo"])
+    info["occluder"] = bool(len(v["fur"]) > len(world_f))
+    view = dict(azimuth_deg=math.degrees(v["az"]), elevation_deg=math.degrees(v["el"]), distance_m=float(v["dist"]),
+                visible_fraction_human=float(v["vis_h"]), visible_fraction_object=float(v["vis_o"]),
+                attempts=attempts)
+    return _finish(f"{category}_{index:04d}", category, rng, size, noise, obj, h, v["ph"], v["po"], v["mh"], v["mo"],
+                   cam, {**info, **view}, v["fur"], third, v["seen"])
 
 
 def visible_fractions(instance, human, obj, cam):
@@ -608,6 +647,17 @@ def _model_gt(posed, params):
             "parameters": {p.name: p.value for p in params}}
 
 
+def _iuv_image(r, gt_human, gt_object, n_h):
+    """The true IUV image of the render ``r``: part index (the person's
+    parts from 1, the object's after the ``n_h`` of the person's, 0 the
+    background) and the UV coordinates at 0..255."""
+    iuv = np.zeros((*r.instance.shape, 3), np.uint8)
+    iuv[..., 0] = np.where(gt_human, r.part + 1, np.where(gt_object, r.part + 1 + n_h, 0))
+    iuv[..., 1] = np.round(255 * np.nan_to_num(r.uv[..., 0])).astype(np.uint8)
+    iuv[..., 2] = np.round(255 * np.nan_to_num(r.uv[..., 1])).astype(np.uint8)
+    return iuv
+
+
 def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, fur, third, r):
     """The scene's image, masks, keypoints and ground truth from the chosen
     view and ``r``, its depth-tested render."""
@@ -618,22 +668,15 @@ def _finish(sid, category, rng, size, noise, obj, h, ph, po, mh, mo, cam, info, 
     image = appearance.shade(r, appearance.human_albedo(h.part_names, rng), alb_o, bg, rng, alb_f)
 
     gt_human, gt_object = r.instance == 1, r.instance == 2
-    parts = {}
-    for i, n in enumerate(h.part_names):
-        parts[f"human/{n}"] = gt_human & (r.part == i)
-    for i, n in enumerate(obj.part_names):
-        parts[f"object/{n}"] = gt_object & (r.part == i)
+    parts = {f"human/{n}": gt_human & (r.part == i) for i, n in enumerate(h.part_names)}
+    parts.update({f"object/{n}": gt_object & (r.part == i) for i, n in enumerate(obj.part_names)})
     masks = {"human": corrupt_mask(gt_human, rng, noise), "object": corrupt_mask(gt_object, rng, noise)}
 
     kp3 = mh.keypoints()
     kp2 = cam.project(kp3)
     det, kinfo = detect_keypoints(kp2, kp3[:, 2], r.depth, rng, noise)
-
-    iuv = np.zeros((size, size, 3), np.uint8)
     n_h = len(h.part_names)
-    iuv[..., 0] = np.where(gt_human, r.part + 1, np.where(gt_object, r.part + 1 + n_h, 0))
-    iuv[..., 1] = np.round(255 * np.nan_to_num(r.uv[..., 0])).astype(np.uint8)
-    iuv[..., 2] = np.round(255 * np.nan_to_num(r.uv[..., 1])).astype(np.uint8)
+    iuv = _iuv_image(r, gt_human, gt_object, n_h)
 
     R_obj = matrix_from_axis_angle([po[f"rot_{a}"].value for a in "xyz"])
     gt = {

@@ -105,24 +105,35 @@ def intersect(size, eps, translation, R, dirs, iters=20, root_iters=10):
     as one is found, then the entry point between the box entry and that
     point by the Illinois method on ``F^(e1/2) - 1`` (nearly linear along a
     ray, since it scales linearly with distance from the centre)."""
-    Rt = R.T
-    o = -(Rt @ translation)
+    o = -(R.T @ translation)
     d = dirs @ R  # R^T d for each row
     s0, s1 = _ray_box(o, d, size)
     out = np.full(len(dirs), np.inf)
     idx = np.flatnonzero(s1 > s0)
     if len(idx) == 0:
         return out
-    e1 = float(eps[0])
 
     def F(s, rows):
         p = o + s[:, None] * d[rows]
         return sq.inside_outside_local((p[:, 0], p[:, 1], p[:, 2]), size, eps)
 
-    lo_all = s0[idx]
+    s_in = _point_inside(F, idx, s0[idx], s1[idx], iters)
+    hit = np.flatnonzero(np.isfinite(s_in))
+    if len(hit) == 0:
+        return out
+    rows = idx[hit]
+    e1 = float(eps[0])
+    out[rows] = _entry(lambda s: F(s, rows) ** (e1 / 2.0) - 1.0, s0[idx][hit], s_in[hit], root_iters)
+    return out
+
+
+def _point_inside(F, idx, a, b, iters):
+    """Per ray ``idx[i]``, a parameter in ``[a[i], b[i]]`` where ``F < 1``
+    (inside), by golden-section search on ``F``, each ray stopped once one
+    is found (nan where none is found in ``iters`` steps)."""
     s_in = np.full(len(idx), np.nan)
     live = np.arange(len(idx))
-    a, b = lo_all.copy(), s1[idx].copy()
+    a, b = a.copy(), b.copy()
     c = b - _GOLD * (b - a)
     e = a + _GOLD * (b - a)
     fc, fe = F(c, idx), F(e, idx)
@@ -143,19 +154,27 @@ def intersect(size, eps, translation, R, dirs, iters=20, root_iters=10):
         fnew = F(new, idx[live])
         c, e, fc, fe = (np.where(left, new, e), np.where(left, c, new),
                         np.where(left, fnew, fe), np.where(left, fc, fnew))
-    hit = np.flatnonzero(np.isfinite(s_in))
-    if len(hit) == 0:
-        return out
-    rows = idx[hit]
-    g = lambda s: F(s, rows) ** (e1 / 2.0) - 1.0  # noqa: E731
-    a, b = lo_all[hit], s_in[hit]
+    return s_in
+
+
+def _secant(a, b, ga, gb, fallback):
+    """The secant's zero between ``(a, ga)`` and ``(b, gb)`` (``fallback``
+    where the two values are equal), clipped to ``[a, b]``."""
+    denom = gb - ga
+    return np.clip(np.where(np.abs(denom) > 1e-15, b - gb * (b - a) / np.where(denom == 0, 1, denom), fallback),
+                   a, b)
+
+
+def _entry(g, lo, s_in, root_iters):
+    """The first zero of ``g`` (positive outside) between the box entries
+    ``lo`` and the inside points ``s_in`` by the Illinois method; a ray
+    already inside at its box entry hits there."""
+    a, b = lo, s_in
     ga, gb = g(a), g(b)
     outside_at_entry = ga > 0
     side = np.zeros(len(a), int)  # +1: a was replaced last, -1: b was
     for _ in range(root_iters):
-        denom = gb - ga
-        m = np.where(np.abs(denom) > 1e-15, b - gb * (b - a) / np.where(denom == 0, 1, denom), 0.5 * (a + b))
-        m = np.clip(m, a, b)
+        m = _secant(a, b, ga, gb, 0.5 * (a + b))
         gm = g(m)
         pos = gm > 0
         # Illinois: when the same end is kept twice in a row, halve its value
@@ -163,11 +182,7 @@ def intersect(size, eps, translation, R, dirs, iters=20, root_iters=10):
                   np.where(pos, np.where(side == 1, gb / 2, gb), gm))
         a, b = np.where(pos, m, a), np.where(pos, b, m)
         side = np.where(pos, 1, -1)
-    denom = gb - ga
-    est = np.clip(np.where(np.abs(denom) > 1e-15, b - gb * (b - a) / np.where(denom == 0, 1, denom), b), a, b)
-    s_hit = np.where(outside_at_entry, est, lo_all[hit])  # a ray starting inside hits at the box entry
-    out[rows] = s_hit
-    return out
+    return np.where(outside_at_entry, _secant(a, b, ga, gb, b), lo)
 
 
 def render(models, camera: Camera, background=None, light=(0.3, -0.6, -0.75), colours=None) -> Render:
@@ -188,54 +203,69 @@ def render(models, camera: Camera, background=None, light=(0.3, -0.6, -0.75), co
     """
     scene = models if isinstance(models, SceneArrays) else scene_arrays(models)
     H, W = camera.height, camera.width
-    depth = np.full((H, W), np.inf)
-    instance = np.zeros((H, W), np.int16)
-    part = np.full((H, W), -1, np.int16)
-    uv = np.full((H, W, 2), np.nan)
-    normal = np.zeros((H, W, 3))
-    prim = np.full((H, W), -1, np.int32)
+    buf = {"depth": np.full((H, W), np.inf), "instance": np.zeros((H, W), np.int16),
+           "part": np.full((H, W), -1, np.int16), "uv": np.full((H, W, 2), np.nan), "normal": np.zeros((H, W, 3)),
+           "prim": np.full((H, W), -1, np.int32)}
     # near to far, so that pixels already covered by something nearer than a
     # primitive's bounding box are skipped before any ray is marched
     corners = [sq.box_corners(scene.size[k], scene.translation[k], scene.R[k]) for k in range(len(scene))]
     order = np.argsort([c[:, 2].min() for c in corners])
     hulls = _hull_masks(scene, camera)
     for k in order:
-        size, eps, t, R = scene.size[k], scene.eps[k], scene.translation[k], scene.R[k]
-        x0, x1, y0, y1 = _pixel_box(corners[k], camera)
-        if x1 < x0 or y1 < y0:
-            continue
-        ys, xs = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
-        cand = depth[y0 : y1 + 1, x0 : x1 + 1] > max(corners[k][:, 2].min(), 0.0)
-        if hulls is not None and hulls[k] is not None:
-            cand &= hulls[k][y0 : y1 + 1, x0 : x1 + 1]
-        ys, xs = ys[cand], xs[cand]
-        if len(ys) == 0:
-            continue
-        xy = np.stack([xs, ys], axis=-1).astype(float)
-        dirs = camera.rays(xy)
-        s = intersect(size, eps, t, R, dirs)
-        front = s < depth[ys, xs]
-        if not np.any(front):
-            continue
-        py, px = ys[front], xs[front]
-        p = dirs[front] * s[front, None]
-        local = sq.world_to_local(p, t, R)
-        eta, omega = sq.angles_local(local, size, eps)
-        g = np.stack(sq.gradient_local(local, size, eps), axis=-1) @ R.T
-        g /= np.linalg.norm(g, axis=-1, keepdims=True) + 1e-12
-        depth[py, px] = s[front]  # rays have z = 1, so s is the depth
-        instance[py, px] = scene.instance[k]
-        part[py, px] = scene.part[k]
-        uv[py, px, 0] = (eta + np.pi / 2) / np.pi
-        uv[py, px, 1] = (omega + np.pi) / (2 * np.pi)
-        normal[py, px] = g
-        prim[py, px] = k
+        ys, xs = _candidates(buf["depth"], corners[k], None if hulls is None else hulls[k], camera)
+        if len(ys):
+            _draw(buf, scene, k, ys, xs, camera)
     if colours is None:
         colours = np.array([
             (HUMAN_COLOURS if scene.instance[k] == 1 else OBJECT_COLOURS)[
                 scene.part[k] % (3 if scene.instance[k] == 1 else 4)]
             for k in range(len(scene))
         ])
+    rgb = _shaded(buf["prim"], buf["normal"], colours, light, background, H, W)
+    return Render(rgb, buf["depth"], buf["instance"], buf["part"], buf["uv"], buf["normal"])
+
+
+def _candidates(depth, corners, hull, camera):
+    """The pixels a primitive may draw: inside its box's image (and its
+    hull's, when there is one) and not covered by anything nearer than its
+    box.  Returns ``(ys, xs)``."""
+    x0, x1, y0, y1 = _pixel_box(corners, camera)
+    if x1 < x0 or y1 < y0:
+        return np.empty(0, int), np.empty(0, int)
+    ys, xs = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
+    cand = depth[y0 : y1 + 1, x0 : x1 + 1] > max(corners[:, 2].min(), 0.0)
+    if hull is not None:
+        cand &= hull[y0 : y1 + 1, x0 : x1 + 1]
+    return ys[cand], xs[cand]
+
+
+def _draw(buf, scene, k, ys, xs, camera):
+    """March the rays of pixels ``(ys, xs)`` to primitive ``k`` and write
+    its hits nearer than what ``buf`` holds: depth, instance, part, UV,
+    normal and primitive index."""
+    size, eps, t, R = scene.size[k], scene.eps[k], scene.translation[k], scene.R[k]
+    dirs = camera.rays(np.stack([xs, ys], axis=-1).astype(float))
+    s = intersect(size, eps, t, R, dirs)
+    front = s < buf["depth"][ys, xs]
+    if not np.any(front):
+        return
+    py, px = ys[front], xs[front]
+    local = sq.world_to_local(dirs[front] * s[front, None], t, R)
+    eta, omega = sq.angles_local(local, size, eps)
+    g = np.stack(sq.gradient_local(local, size, eps), axis=-1) @ R.T
+    g /= np.linalg.norm(g, axis=-1, keepdims=True) + 1e-12
+    buf["depth"][py, px] = s[front]  # rays have z = 1, so s is the depth
+    buf["instance"][py, px] = scene.instance[k]
+    buf["part"][py, px] = scene.part[k]
+    buf["uv"][py, px, 0] = (eta + np.pi / 2) / np.pi
+    buf["uv"][py, px, 1] = (omega + np.pi) / (2 * np.pi)
+    buf["normal"][py, px] = g
+    buf["prim"][py, px] = k
+
+
+def _shaded(prim, normal, colours, light, background, H, W):
+    """The image: each hit pixel its primitive's colour, Lambert-shaded
+    toward ``light`` (a quarter ambient), over ``background`` or mid grey."""
     L = np.asarray(light, float)
     L = L / np.linalg.norm(L)
     hit = prim >= 0
@@ -249,4 +279,4 @@ def render(models, camera: Camera, background=None, light=(0.3, -0.6, -0.75), co
             raise ValueError(f"background must have shape {(H, W, 3)}, got {bg.shape}")
         rgb[:] = bg / 255.0
     rgb[hit] = np.asarray(colours)[prim[hit]] * shade[hit, None]
-    return Render((np.clip(rgb, 0, 1) * 255).round().astype(np.uint8), depth, instance, part, uv, normal)
+    return (np.clip(rgb, 0, 1) * 255).round().astype(np.uint8)
