@@ -98,48 +98,51 @@ def fit_superquadric(points, rng=None, max_points=3000, loss="soft_l1", f_scale=
     c, V = _pca_frame(P)
     extent = float(np.ptp(P, axis=0).max())
     f_scale = 0.01 * extent if f_scale is None else f_scale
-    w = np.ones(len(P))
-    best = None
-    starts = 0
 
     def run(x0, R0):
-        lo = np.r_[np.full(3, 1e-4), E_LO, E_LO, c - extent, np.full(3, -np.pi)]
-        hi = np.r_[np.full(3, extent), E_HI, E_HI, c + extent, np.full(3, np.pi)]
-        x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-        res = least_squares(_residuals, x0, bounds=(lo, hi), args=(P, R0, w), loss=loss,
-                            f_scale=f_scale, max_nfev=200, x_scale="jac")
-        return res
+        return _solve_primitive(P, x0, R0, c, extent, loss, f_scale), R0
 
-    # the three choices of which PCA axis is the superquadric's z (e1) axis
+    tried = [run(np.r_[half, e, e, c, 0.0, 0.0, 0.0], R0) for R0, half in _axis_frames(P, c, V) for e in eps_starts]
+    best = min(tried, key=lambda t: t[0].cost)
+    # duality switch (EMS): the same shape is nearly reachable with the roles
+    # of the exponents exchanged after a 45 degree turn; try the switched
+    # exponents from the best solution too
+    switched = [run(x1, best[1]) for x1 in _switched_exponents(best[0].x)]
+    res, R0 = min([best, *switched], key=lambda t: t[0].cost)
+    size, eps, t, R = _unpack(res.x, R0)
+    rms = float(np.sqrt(np.mean(sq.radial_distance(P, size, eps, t, R) ** 2)))
+    prim = Superquadric(size, np.clip(eps, E_LO, E_HI), t, quaternion_from_matrix(R))
+    return ConvertFit(prim, rms, len(tried) + len(switched))
+
+
+def _solve_primitive(P, x0, R0, c, extent, loss, f_scale):
+    """One bounded robust least-squares fit of a primitive to ``P`` from
+    ``x0`` (half sizes, exponents, centre, rotation vector about ``R0``)."""
+    lo = np.r_[np.full(3, 1e-4), E_LO, E_LO, c - extent, np.full(3, -np.pi)]
+    hi = np.r_[np.full(3, extent), E_HI, E_HI, c + extent, np.full(3, np.pi)]
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    return least_squares(_residuals, x0, bounds=(lo, hi), args=(P, R0, np.ones(len(P))), loss=loss,
+                         f_scale=f_scale, max_nfev=200, x_scale="jac")
+
+
+def _axis_frames(P, c, V):
+    """The three choices of which PCA axis (columns of ``V``) is the
+    primitive's z (e1) axis: ``(R0, half sizes)`` each, R0 right-handed."""
     for perm in ((1, 2, 0), (2, 0, 1), (0, 1, 2)):
         R0 = V[:, perm]
         if np.linalg.det(R0) < 0:
             R0[:, 0] *= -1
         local = (P - c) @ R0
-        half = np.maximum(np.percentile(np.abs(local), 98, axis=0), 1e-3)
-        for e in eps_starts:
-            x0 = np.r_[half, e, e, c, 0.0, 0.0, 0.0]
-            res = run(x0, R0)
-            starts += 1
-            if best is None or res.cost < best[0].cost:
-                best = (res, R0)
-    # duality switch (EMS): the same shape is nearly reachable with the roles
-    # of the exponents exchanged after a 45 degree turn; try the switched
-    # exponents from the best solution too
-    res, R0 = best
-    x = res.x.copy()
+        yield R0, np.maximum(np.percentile(np.abs(local), 98, axis=0), 1e-3)
+
+
+def _switched_exponents(x):
+    """Copies of the solution ``x`` with its exponents swapped or mirrored
+    about 1 (the duality switch's starts)."""
     for e_sw in ((x[4], x[3]), (2.0 - x[3], x[4]), (x[3], 2.0 - x[4])):
         x1 = x.copy()
         x1[3:5] = np.clip(e_sw, E_LO, E_HI)
-        r1 = run(x1, R0)
-        starts += 1
-        if r1.cost < best[0].cost:
-            best = (r1, R0)
-    res, R0 = best
-    size, eps, t, R = _unpack(res.x, R0)
-    rms = float(np.sqrt(np.mean(sq.radial_distance(P, size, eps, t, R) ** 2)))
-    prim = Superquadric(size, np.clip(eps, E_LO, E_HI), t, quaternion_from_matrix(R))
-    return ConvertFit(prim, rms, starts)
+        yield x1
 
 
 def surface_points(mesh, n=4000, rng=None):

@@ -117,6 +117,49 @@ def _parse_joint(d, kind, where):
     raise ValueError(f"{where}: joint type must be revolute, prismatic, ball or free, got {t!r}")
 
 
+
+def _parse_part(p, i, template, kind):
+    """The :class:`Part` of the ``i``-th part record ``p`` of template
+    ``template``, its fields checked."""
+    where = f"template {template}, part {p.get('name', i)}"
+    return Part(
+        name=p["name"],
+        parent=p.get("parent"),
+        size=check_size(p["size"], f"{where}: size"),
+        eps=check_eps(p["eps"], f"{where}: eps"),
+        translation=_arr(p, "translation", 3, where),
+        rotation=check_quaternion(p.get("rotation", [1, 0, 0, 0]), f"{where}: rotation"),
+        joint=_parse_joint(p.get("joint"), kind, where),
+        handle=_arr(p, "handle", 3, where) if p.get("handle") is not None else None,
+    )
+
+
+def _check_tree(parts, template, kind):
+    """Raise ValueError unless ``parts`` form a tree: unique names, parents
+    before their children, one root; for an object, the root at the origin
+    and every other part a leaf on it by a revolute or prismatic joint."""
+    names = [p.name for p in parts]
+    if len(set(names)) != len(names):
+        raise ValueError(f"template {template}: part names must be unique")
+    seen = set()
+    for p in parts:
+        if p.parent is not None and p.parent not in seen:
+            raise ValueError(f"template {template}: parent {p.parent!r} of {p.name!r} must come first")
+        seen.add(p.name)
+    roots = [p for p in parts if p.parent is None]
+    if len(roots) != 1:
+        raise ValueError(f"template {template}: needs exactly one root part, got {len(roots)}")
+    if kind != "object":
+        return
+    for p in parts[1:]:
+        if p.parent != roots[0].name or p.joint.type not in ("revolute", "prismatic"):
+            raise ValueError(
+                f"template {template}: leaf {p.name!r} must hang from the root by a "
+                "revolute or prismatic joint"
+            )
+    if np.linalg.norm(roots[0].translation) > 1e-9:
+        raise ValueError(f"template {template}: the root part must sit at the origin")
+
 class Template:
     """A tree of superquadric parts with its joints.
 
@@ -147,42 +190,8 @@ class Template:
         self.kind = data.get("kind", "object")
         if self.kind not in ("object", "human"):
             raise ValueError(f"template {self.name}: kind must be 'object' or 'human'")
-        parts = []
-        for i, p in enumerate(data["parts"]):
-            where = f"template {self.name}, part {p.get('name', i)}"
-            parts.append(
-                Part(
-                    name=p["name"],
-                    parent=p.get("parent"),
-                    size=check_size(p["size"], f"{where}: size"),
-                    eps=check_eps(p["eps"], f"{where}: eps"),
-                    translation=_arr(p, "translation", 3, where),
-                    rotation=check_quaternion(p.get("rotation", [1, 0, 0, 0]), f"{where}: rotation"),
-                    joint=_parse_joint(p.get("joint"), self.kind, where),
-                    handle=_arr(p, "handle", 3, where) if p.get("handle") is not None else None,
-                )
-            )
-        names = [p.name for p in parts]
-        if len(set(names)) != len(names):
-            raise ValueError(f"template {self.name}: part names must be unique")
-        seen = set()
-        for p in parts:
-            if p.parent is not None and p.parent not in seen:
-                raise ValueError(f"template {self.name}: parent {p.parent!r} of {p.name!r} must come first")
-            seen.add(p.name)
-        roots = [p for p in parts if p.parent is None]
-        if len(roots) != 1:
-            raise ValueError(f"template {self.name}: needs exactly one root part, got {len(roots)}")
-        if self.kind == "object":
-            for p in parts[1:]:
-                if p.parent != roots[0].name or p.joint.type not in ("revolute", "prismatic"):
-                    raise ValueError(
-                        f"template {self.name}: leaf {p.name!r} must hang from the root by a "
-                        "revolute or prismatic joint"
-                    )
-            r = roots[0]
-            if np.linalg.norm(r.translation) > 1e-9:
-                raise ValueError(f"template {self.name}: the root part must sit at the origin")
+        parts = [_parse_part(p, i, self.name, self.kind) for i, p in enumerate(data["parts"])]
+        _check_tree(parts, self.name, self.kind)
         self.parts = parts
         self._by_name = {p.name: p for p in parts}
         self.up = np.asarray(data.get("up", [0, 1, 0]), float)
