@@ -446,17 +446,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     turned into one by the CLI) stops the batch after writing every finished
     result; the summary then says ``interrupted``.
     """
-    from ..fit.options import VARIANTS
-
-    if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    if limit is not None and limit < 1:
-        raise ValueError(f"limit must be >= 1, got {limit}")
-    if per_category is not None and per_category < 1:
-        raise ValueError(f"per_category must be >= 1, got {per_category}")
+    workers = _check_batch_arguments(variant, workers, limit, per_category)
     ds = load(dataset, split, category)
     out = check_results_folder(out)
     for tmp in out.glob(".tmp-*"):  # left by a write that a kill -9 cut short
@@ -480,13 +470,7 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
     try:
         for o in outcomes:
             _write_outcome(out, o, glb)
-            summary.peak_rss_mb = max(summary.peak_rss_mb, o["run"].get("peak_rss_mb", 0.0))
-            if o["ok"]:
-                summary.done += 1
-            else:
-                summary.failed += 1
-                summary.failures.append((o["id"], o["error"]["message"]))
-                log.warning("%s failed: %s", o["id"], o["error"]["message"])
+            _count(summary, o)
             bar.set_postfix(done=summary.done, failed=summary.failed, refresh=False)
             bar.update()
     except KeyboardInterrupt:
@@ -496,6 +480,35 @@ def run_batch(dataset, out, *, split="test", variant="full", workers=None, limit
         bar.close()
         summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _check_batch_arguments(variant, workers, limit, per_category):
+    """Raise ValueError naming the argument that is out of range; returns
+    the number of local workers (all cores when ``workers`` is None)."""
+    from ..fit.options import VARIANTS
+
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if limit is not None and limit < 1:
+        raise ValueError(f"limit must be >= 1, got {limit}")
+    if per_category is not None and per_category < 1:
+        raise ValueError(f"per_category must be >= 1, got {per_category}")
+    return workers
+
+
+def _count(summary, o):
+    """Count one written outcome ``o`` in ``summary`` (a failure is logged
+    with its message)."""
+    summary.peak_rss_mb = max(summary.peak_rss_mb, o["run"].get("peak_rss_mb", 0.0))
+    if o["ok"]:
+        summary.done += 1
+    else:
+        summary.failed += 1
+        summary.failures.append((o["id"], o["error"]["message"]))
+        log.warning("%s failed: %s", o["id"], o["error"]["message"])
 
 
 def _version():

@@ -381,7 +381,23 @@ def _add_data_commands(sub):
 
 
 def _add_fit_commands(sub):
-    """batch, eval and fit."""
+    """batch, eval, fit and train-regressor."""
+    for add in (_add_batch, _add_eval, _add_fit, _add_train_regressor):
+        add(sub)
+
+
+def _add_tuning(p, example):
+    """The options a fit takes from the command line: fit options and
+    weights, and the posterior's sampler (``example``: a --option example)."""
+    p.add_argument("--option", action="append", metavar="NAME=VALUE",
+                   help=f"a fit option or weight (docs/fitting.md), e.g. {example}; repeatable")
+    p.add_argument("--posterior", action="store_true",
+                   help="also sample the pose posterior (sqfit.sample): modes, flip probability, intervals")
+    p.add_argument("--posterior-option", action="append", metavar="NAME=VALUE",
+                   help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
+
+
+def _add_batch(sub):
     b = sub.add_parser("batch", help="fit a dataset split: one result file per sample, resumable",
                        description="Fit every sample of a split.  Each result is written atomically to "
                                    "RESULTS/<id>.json, a failure to RESULTS/<id>.error.json; --resume "
@@ -404,14 +420,11 @@ def _add_fit_commands(sub):
                    help="also write RESULTS/<id>.png: the fit over the image, from the side and from above")
     b.add_argument("--category", default=None,
                    help="the category of every photo of a photo folder (else its categories.csv)")
-    b.add_argument("--option", action="append", metavar="NAME=VALUE",
-                   help="a fit option or weight (docs/fitting.md), e.g. yaw_hypotheses=12; repeatable")
-    b.add_argument("--posterior", action="store_true",
-                   help="also sample the pose posterior (sqfit.sample): modes, flip probability, intervals")
-    b.add_argument("--posterior-option", action="append", metavar="NAME=VALUE",
-                   help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
+    _add_tuning(b, "yaw_hypotheses=12")
     b.set_defaults(func=_cmd_batch, parser=b)
 
+
+def _add_eval(sub):
     e = sub.add_parser("eval", help="score batch results against the dataset's ground truth",
                        description="Tables of the benchmark metrics per category and as means, one per "
                                    "variant found in RESULTS (several folders are compared side by side).")
@@ -428,6 +441,8 @@ def _add_fit_commands(sub):
                    help="only the samples every variant has a result or failure for (compare like with like)")
     e.set_defaults(func=_cmd_eval, parser=e)
 
+
+def _add_fit(sub):
     f = sub.add_parser("fit", help="fit one image; writes the result JSON, a GLB and an overlay PNG")
     f.add_argument("image", metavar="IMAGE")
     f.add_argument("--human-mask", default=None, metavar="M", help="human mask image (nonzero = human)")
@@ -437,14 +452,11 @@ def _add_fit_commands(sub):
     f.add_argument("--camera", default=None, metavar="J", help="camera JSON with K, width, height")
     f.add_argument("--variant", default="full", help="fit variant (default: %(default)s)")
     f.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    f.add_argument("--option", action="append", metavar="NAME=VALUE",
-                   help="a fit option or weight (docs/fitting.md), e.g. hoi=0.5; repeatable")
-    f.add_argument("--posterior", action="store_true",
-                   help="also sample the pose posterior (sqfit.sample): modes, flip probability, intervals")
-    f.add_argument("--posterior-option", action="append", metavar="NAME=VALUE",
-                   help="a sampler setting (docs/posterior.md), e.g. nsteps=200; repeatable")
+    _add_tuning(f, "hoi=0.5")
     f.set_defaults(func=_cmd_fit, parser=f)
 
+
+def _add_train_regressor(sub):
     t = sub.add_parser("train-regressor", help="train the feature regressor on a dataset split",
                        description="Train the regressor (docs/regressor.md) on every sample of a split with "
                                    "ground truth; the model records this command.")
