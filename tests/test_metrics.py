@@ -112,3 +112,38 @@ def test_part_state_errors_by_joint_type():
     table = "\n".join(_joint_type_section({"full": rows, "rigid": rows[:1]}))
     assert "| full | 1 | 3.00 | 3.00 | 2 | 15.00 | 15.00 |" in table
     assert "| rigid | 1 | 3.00 | 3.00 |  | | " in table
+
+
+def test_nearest_distances_are_exact_for_a_model_far_from_a_thin_sheet():
+    # a door-like sheet of points and queries half a metre to a metre away:
+    # where a k-d tree is slowest, the distances must still be the brute
+    # force's
+    rng = np.random.default_rng(3)
+    sheet = np.c_[rng.uniform(0, 0.9, 3000), rng.uniform(0, 2.0, 3000), rng.normal(0, 1e-3, 3000)]
+    queries = rng.normal([0.4, 1.0, 0.8], 0.3, (400, 3))
+    brute = np.sqrt(((queries[:, None, :] - sheet[None]) ** 2).sum(-1)).min(1)
+    np.testing.assert_allclose(metrics.nearest_distances(sheet, queries), brute, rtol=1e-12, atol=1e-15)
+    assert metrics.chamfer(sheet, sheet) == 0.0
+
+
+def test_a_primitives_area_and_its_samples_come_from_one_triangle_grid():
+    from sqfit.geometry import superquadric as sq
+
+    size, eps = np.array([0.3, 0.2, 0.5]), np.array([0.4, 1.3])
+    # the ellipsoid's area (Thomsen's formula, within about 1%)
+    a, b, c = (0.3, 0.2, 0.5)
+    p = 1.6075
+    ellipsoid = 4 * math.pi * (((a * b) ** p + (a * c) ** p + (b * c) ** p) / 3) ** (1 / p)
+    assert sq.surface_area(size, np.array([1.0, 1.0])) == pytest.approx(ellipsoid, rel=0.015)
+    # and the default grid's area is within 0.5% of a far finer grid's,
+    # as surface_area says, also for a nearly square box
+    for e in ([0.1, 0.1], [0.4, 1.3]):
+        fine = sq.surface_area(size, np.array(e), grid=(240, 480))
+        assert sq.surface_area(size, np.array(e)) == pytest.approx(fine, rel=0.005)
+    area = sq.surface_area(size, eps)
+    tris, twice = sq._grid_triangles(size, eps, (48, 96))
+    assert len(tris) == sum(len(t) for t in twice) and not tris.flags.writeable
+    assert area == pytest.approx(0.5 * sum(t.sum() for t in twice), rel=1e-12)
+    pts, _ = sq.sample_surface(500, size, eps, np.zeros(3), np.eye(3), rng=0)
+    F = sq.inside_outside_local((pts[:, 0], pts[:, 1], pts[:, 2]), size, eps)
+    np.testing.assert_allclose(F, 1.0, atol=1e-6)

@@ -65,10 +65,22 @@ def sample_model(records, n=CHAMFER_POINTS, seed=0):
     return np.vstack(pts), np.concatenate(part), np.vstack(ew)
 
 
+def nearest_distances(points, queries):
+    """The distance from each of ``queries`` to its nearest neighbour among
+    ``points`` (exact).
+
+    The k-d tree splits at sliding midpoints (``balanced_tree=False``), not
+    at medians: a surface's points lie on thin sheets, and a median tree's
+    sliver cells make the queries of a model far from the surface several
+    times slower (1.5 s against 0.4 s for 10,000 queries to a door's
+    100,000 points half a metre away)."""
+    return cKDTree(points, balanced_tree=False, compact_nodes=False).query(queries)[0]
+
+
 def chamfer(a, b):
     """Symmetric Chamfer distance: the mean of the two directed mean
     nearest-neighbour distances (not squared), in the points' units."""
-    return 0.5 * (cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
+    return 0.5 * (nearest_distances(b, a).mean() + nearest_distances(a, b).mean())
 
 
 def height_scale(gt):
@@ -95,7 +107,7 @@ def _surface_points(key, n, dense, seed):
 
 
 def _chamfer_cm_points(qa, da, qb, db, scale):
-    d = 0.5 * (cKDTree(db).query(qa)[0].mean() + cKDTree(da).query(qb)[0].mean())
+    d = 0.5 * (nearest_distances(db, qa).mean() + nearest_distances(da, qb).mean())
     return 100.0 * scale * float(d)
 
 
@@ -219,7 +231,7 @@ def hand_gap_m(human_records, object_records, n=2000):
     hands = [r for r in human_records if r.get("name") in ("left_hand", "right_hand")]
     if not hands:
         raise ValueError("the human records have no left_hand or right_hand primitive")
-    return float(cKDTree(surface_points(object_records)[1]).query(sample_model(hands, n)[0])[0].min())
+    return float(nearest_distances(surface_points(object_records)[1], sample_model(hands, n)[0]).min())
 
 
 def contact_scores(pred, gt):

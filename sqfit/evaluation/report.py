@@ -115,12 +115,16 @@ def _scores(tasks, workers, progress=False):
         except OSError:  # a read-only results folder: no cache, same numbers
             pass
 
+    # one sample's results side by side, so that a worker samples its
+    # ground truth's surfaces once for every folder (metrics.surface_points)
+    todo.sort(key=lambda k: str(tasks[k][1]))
     if workers > 1 and len(todo) > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
+        per_sample = max(1, round(len(todo) / len({str(tasks[k][1]) for k in todo})))
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            for k, row in zip(todo, pool.map(_score, [tasks[k] for k in todo], chunksize=2)):
+            for k, row in zip(todo, pool.map(_score, [tasks[k] for k in todo], chunksize=per_sample)):
                 store(k, row)
     else:
         for k in todo:

@@ -23,6 +23,8 @@ is written once against :mod:`sqfit.geometry.backend`, so it takes numpy arrays
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .backend import NUMPY, TINY, ops_for, spow
@@ -240,15 +242,8 @@ def sample_surface(n, size, eps, translation, R, rng=None, grid=(48, 96)):
     Returns ``(points (n, 3), eta_omega (n, 2))``.
     """
     rng = np.random.default_rng(rng)
-    eta, omega = angle_grid(size, eps, grid[0], grid[1])
-    omega = np.concatenate([omega, [omega[0] + 2 * np.pi]])
-    E, W = np.meshgrid(eta, omega, indexing="ij")
-    P = np.stack(surface_local(E, W, size, eps), axis=-1)
-    p00, p01, p10, p11 = P[:-1, :-1], P[:-1, 1:], P[1:, :-1], P[1:, 1:]
-    tri_a = np.stack([p00, p01, p10], axis=-2).reshape(-1, 3, 3)
-    tri_b = np.stack([p11, p10, p01], axis=-2).reshape(-1, 3, 3)
-    tris = np.concatenate([tri_a, tri_b])
-    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=-1)
+    tris, twice_area = _grid_triangles(size, eps, grid)
+    area = 0.5 * np.concatenate(twice_area)
     k = rng.choice(len(tris), size=n, p=area / area.sum())
     u, v = rng.random(n), rng.random(n)
     flip = u + v > 1
@@ -299,10 +294,31 @@ def box_corners(size, translation, R):
 def surface_area(size, eps, grid=(48, 96)):
     """Surface area (m^2) from the fine polyhedral approximation that
     :func:`sample_surface` draws from (within about 0.5% of the true area)."""
+    a, b = _grid_triangles(size, eps, grid)[1]
+    return float(0.5 * (a.sum() + b.sum()))
+
+
+def _grid_triangles(size, eps, grid):
+    """:func:`_grid_cells` of plain arrays (cached: sampling a primitive
+    first asks its area, then draws from the same triangles)."""
+    return _grid_cells(tuple(float(v) for v in size), tuple(float(v) for v in eps), tuple(grid))
+
+
+@lru_cache(maxsize=64)
+def _grid_cells(size, eps, grid):
+    """The fine polyhedral approximation of one primitive (local frame):
+    the equal-distance angle grid's cells cut into two triangles each.
+    Returns ``(triangles (m, 3, 3), (twice the areas of the first halves,
+    of the second halves))``, the halves in the order of the triangles."""
     eta, omega = angle_grid(size, eps, grid[0], grid[1])
     omega = np.concatenate([omega, [omega[0] + 2 * np.pi]])
     E, W = np.meshgrid(eta, omega, indexing="ij")
     P = np.stack(surface_local(E, W, size, eps), axis=-1)
     p00, p01, p10, p11 = P[:-1, :-1], P[:-1, 1:], P[1:, :-1], P[1:, 1:]
-    return float(0.5 * (np.linalg.norm(np.cross(p01 - p00, p10 - p00), axis=-1).sum()
-                        + np.linalg.norm(np.cross(p10 - p11, p01 - p11), axis=-1).sum()))
+    tri_a = np.stack([p00, p01, p10], axis=-2).reshape(-1, 3, 3)
+    tri_b = np.stack([p11, p10, p01], axis=-2).reshape(-1, 3, 3)
+    twice = tuple(np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=-1) for t in (tri_a, tri_b))
+    tris = np.concatenate([tri_a, tri_b])
+    for a in (tris, *twice):
+        a.flags.writeable = False
+    return tris, twice
