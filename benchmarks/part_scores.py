@@ -10,7 +10,7 @@ offset from its true position (cm).  Each folder
 after the first is also compared scene by scene with the first: the share
 of scenes whose mean part error is more than 2 lower (better) or higher
 (worse), and the mean change.  ``sqfit eval`` gives these and much more, but
-takes about 2 s per result; this reads only the result files.
+takes about a second per result; this reads only the result files.
 
 With ``--by-rotation``, each folder's part errors per leaf are also split by
 that fit's rotation error (``ROTATION_BINS``, degrees), beside the error of
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sqfit.evaluation.metrics import part_state_errors, rotation_error_deg
+from sqfit.evaluation.metrics import category_template, part_state_errors, pose_errors
 from sqfit.templates.template import load_template
 
 ROTATION_BINS = (0.0, 15.0, 30.0, 90.0, 180.0)
@@ -44,9 +44,9 @@ def scores(dataset, folder):
         if r.get("object") is None:  # no object mask: nothing to score
             continue
         gt = json.loads((Path(dataset) / "samples" / r["id"] / "gt.json").read_text())["object"]
-        errors = part_state_errors(r["object"]["part_states"], gt["part_states"], gt["joint_types"])
+        rotation, errors = pose_errors(r["object"], gt, category_template(r["category"]))
         move = 100.0 * float(np.linalg.norm(np.subtract(r["object"]["translation"], gt["translation"])))
-        out[r["id"]] = (list(errors.values()), rotation_error_deg(r["object"]["rotation"], gt["rotation"]), move,
+        out[r["id"]] = (list(errors.values()), rotation, move,
                         list(common_state_errors(r["category"], gt, errors).values()))
     failed += len(list(Path(folder).glob("*.error.json")))
     return out, failed

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sqfit import metrics
-from sqfit.geometry.rotations import matrix_from_axis_angle, quaternion_from_matrix
+from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle, quaternion_from_matrix
 from sqfit.datasets.sample import sample_path
 
 
@@ -147,3 +147,38 @@ def test_a_primitives_area_and_its_samples_come_from_one_triangle_grid():
     pts, _ = sq.sample_surface(500, size, eps, np.zeros(3), np.eye(3), rng=0)
     F = sq.inside_outside_local((pts[:, 0], pts[:, 1], pts[:, 2]), size, eps)
     np.testing.assert_allclose(F, 1.0, atol=1e-6)
+
+
+def _object_record(name, values):
+    import sqfit
+
+    t = sqfit.load_template(name)
+    posed = t.pose(t.parameters_at(values))
+    return {"primitives": posed.records(), "rotation": posed.records()[0]["rotation"],
+            "part_states": t.part_states(t.parameters_at(values)),
+            "joint_types": {p.name: p.joint.type for p in t.leaves}}
+
+
+def test_a_pose_the_template_cannot_tell_from_the_truth_is_scored_as_the_truth():
+    """The cardboard box turned half about its up axis with its flaps'
+    states exchanged is the same surface: no rotation error, no flip, no
+    part error.  The door turned the same way is a flip."""
+    truth = {"rot_x": 3.0, "rot_y": 0.2, "front_flap.q": 0.3, "back_flap.q": 2.5}
+    turned = {**truth, "front_flap.q": 2.5, "back_flap.q": 0.3}
+    R = matrix_from_axis_angle([3.0, 0.2, 0.0]) @ matrix_from_axis_angle([0.0, math.pi, 0.0])
+    turned.update(zip(("rot_x", "rot_y", "rot_z"), axis_angle_from_matrix(R)))
+    gt, pred = _object_record("cardboard", truth), _object_record("cardboard", turned)
+    assert metrics.chamfer_cm(pred["primitives"], gt["primitives"]) < 0.5
+    plain = metrics.pose_errors(pred, gt)
+    assert plain[0] == pytest.approx(180.0, abs=1e-6) and max(plain[1].values()) > 100
+    rot, parts = metrics.pose_errors(pred, gt, metrics.category_template("cardboard"))
+    assert rot < 1e-6 and max(parts.values()) < 1e-6
+    door_truth = {"rot_x": 3.0, "rot_y": 0.2, "door.q": 0.5}
+    door = _object_record("door", {**door_truth, **dict(zip(("rot_x", "rot_y", "rot_z"), axis_angle_from_matrix(
+        matrix_from_axis_angle([3.0, 0.2, 0.0]) @ matrix_from_axis_angle([0.0, math.pi, 0.0]))))})
+    rot, _ = metrics.pose_errors(door, _object_record("door", door_truth), metrics.category_template("door"))
+    assert metrics.is_flip(rot)
+    # evaluate_sample scores the same way, by the ground truth's category
+    row = metrics.evaluate_sample({"object": pred}, {"category": "cardboard", "object": gt, "human": {
+        "primitives": []}, "contact": None}, n=500)
+    assert row["rotation_error_deg"] < 1e-6 and row["flip"] is False and row["part_state_error"] < 1e-6

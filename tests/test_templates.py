@@ -232,3 +232,70 @@ def test_rest_faces_are_unit_directions_and_bad_ones_are_refused():
         data["rest_faces"] = bad
         with pytest.raises(ValueError, match="book: rest_faces"):
             Template(data)
+
+
+def _surface(posed, seed):
+    from sqfit.geometry import superquadric as sq
+
+    return np.vstack([sq.sample_surface(1500, p.size, p.eps, p.translation, p.matrix, rng=seed)[0]
+                      for p in posed.primitives.values()])
+
+
+def test_the_declared_symmetries_are_exactly_the_half_turns_that_keep_the_shape(rng):
+    """For every object template, each half turn of the root about a
+    template axis, with each exchange of its leaves, is tried at three
+    random part states: it keeps the surface where it was (within the
+    sampling's own scatter) exactly when the template declares it."""
+    import itertools
+
+    from sqfit.evaluation.metrics import chamfer
+
+    for name in categories():
+        t = load_template(name)
+        declared = {(tuple(np.round(np.diag(s.turn)).astype(int)), tuple(sorted(s.leaves.items())))
+                    for s in t.symmetries}
+        leaves = [p.name for p in t.leaves]
+        found = set()
+        for axis, perm in itertools.product(np.eye(3), itertools.permutations(leaves)):
+            mapping = dict(zip(leaves, perm))
+            if any(t.part(a).joint.type != t.part(b).joint.type for a, b in mapping.items()):
+                continue
+            same = True
+            for _ in range(3):
+                P = t.parameters()
+                for a in "xyz":
+                    P.set(f"rot_{a}", 0.0)
+                for n in leaves:
+                    P.set(f"{n}.q", rng.uniform(*t.part(n).joint.limits))
+                Q = P.copy()
+                for n in leaves:
+                    Q.set(f"{n}.q", P[f"{mapping[n]}.q"].value)
+                for a, v in zip("xyz", np.pi * axis):
+                    Q.set(f"rot_{a}", v)
+                A = _surface(t.pose(P), 1)
+                if chamfer(A, _surface(t.pose(Q), 1)) > 1.5 * chamfer(A, _surface(t.pose(P), 2)):
+                    same = False
+                    break
+            if same:
+                found.add((tuple((2 * axis - 1).astype(int)), tuple(sorted(mapping.items()))))
+        assert found == declared, (name, found, declared)
+    assert [len(load_template(n).symmetries) for n in ("cardboard", "storage", "door")] == [1, 1, 0]
+
+
+def test_a_symmetry_naming_a_missing_leaf_or_two_joint_types_is_refused():
+    from sqfit.templates.template import Template
+
+    data = json.loads(json.dumps(load_template("cardboard").data))
+    data["symmetries"][0]["swap"] = [["front_flap", "lid"]]
+    with pytest.raises(ValueError, match="cardboard: symmetries: each swap must name two different leaves"):
+        Template(data)
+    data["symmetries"][0] = {"half_turn": [0, 0, 0], "swap": []}
+    with pytest.raises(ValueError, match="cardboard: symmetries: half_turn"):
+        Template(data)
+    data = json.loads(json.dumps(load_template("drawer").data))
+    data["parts"].append({**data["parts"][1], "name": "flap",
+                          "joint": {"type": "revolute", "axis": [1, 0, 0], "pivot": [0, 0, 0],
+                                    "limits": [0, 90], "common": 0}})
+    data["symmetries"] = [{"half_turn": [0, 1, 0], "swap": [["drawer", "flap"]]}]
+    with pytest.raises(ValueError, match="must have the same joint type"):
+        Template(data)

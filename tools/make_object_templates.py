@@ -74,7 +74,9 @@ T["trashcan"] = dict(interaction="pull_handle", support_height=0.3, parts=[
     leaf("body", "lid", (0.36, 0.03, 0.36), (0, 0.315, 0), eps=(0.2, 1.0), round_axis="y",
          joint=rev([-1, 0, 0], [0, 0.3, -0.18], 0, 100, 60), handle=(0, 0.33, 0.17)),
 ])
-T["cardboard"] = dict(interaction="hold", support_height=0.15, parts=[
+# the box turned half about its up axis is the same box, the flaps exchanged
+T["cardboard"] = dict(interaction="hold", support_height=0.15,
+                      symmetries=[{"half_turn": [0, 1, 0], "swap": [["front_flap", "back_flap"]]}], parts=[
     part("box", (0.4, 0.3, 0.3), (0, 0, 0), eps=(0.1, 0.1)),
     leaf("box", "front_flap", (0.4, 0.01, 0.15), (0, 0.155, 0.075), eps=(0.1, 0.1),
          joint=rev([1, 0, 0], [0, 0.15, 0.15], 0, 180, 100), handle=(0, 0.16, 0.02)),
@@ -117,7 +119,9 @@ T["dishwasher"] = dict(interaction="squat", support_height=0.41, parts=[
     leaf("body", "door", (0.6, 0.75, 0.05), (0, 0.02, 0.325),
          joint=rev([1, 0, 0], [0, -0.355, 0.35], 0, 90, 85), handle=(0, 0.36, 0.37)),
 ])
-T["storage"] = dict(interaction="pull_handle", support_height=0.9, parts=[
+# upside down (half about the front axis), the same cabinet, its doors exchanged
+T["storage"] = dict(interaction="pull_handle", support_height=0.9,
+                    symmetries=[{"half_turn": [0, 0, 1], "swap": [["left_door", "right_door"]]}], parts=[
     part("cabinet", (0.8, 1.8, 0.45), (0, 0, 0)),
     leaf("cabinet", "left_door", (0.4, 1.78, 0.03), (-0.2, 0, 0.24),
          joint=rev([0, -1, 0], [-0.4, 0, 0.255], 0, 120, 80), handle=(-0.03, 0, 0.27)),
@@ -165,6 +169,7 @@ def main():
             "interaction": spec["interaction"],
             "support_height": spec["support_height"],
             **({"rest_faces": spec["rest_faces"]} if "rest_faces" in spec else {}),
+            **({"symmetries": spec["symmetries"]} if "symmetries" in spec else {}),
             "parts": spec["parts"],
         }
         (OUT / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")

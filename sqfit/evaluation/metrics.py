@@ -200,6 +200,51 @@ def part_state_errors(pred_states, gt_states, joint_types):
     return out
 
 
+def symmetric_poses(template, rotation, part_states):
+    """The object poses that look exactly like ``(rotation, part_states)``:
+    itself first, then one per symmetry of ``template``
+    (:class:`sqfit.templates.template.Symmetry`: the root turned by the
+    symmetry's half turn, the leaves' states exchanged).  ``rotation`` is
+    the root primitive's quaternion (w, x, y, z), camera frame, as results
+    and gt.json record it.  Returns ``[(quaternion, states), ...]``.
+
+    >>> import sqfit
+    >>> box = sqfit.load_template("cardboard")
+    >>> poses = symmetric_poses(box, [1, 0, 0, 0], {"front_flap": 0.1, "back_flap": 2.0})
+    >>> turned, swapped = poses.pop()
+    >>> swapped["front_flap"], [abs(round(float(v), 6)) for v in turned]
+    (2.0, [0.0, 0.0, 1.0, 0.0])
+    """
+    out = [(np.asarray(rotation, float), dict(part_states))]
+    R, M = matrix_from_quaternion(rotation), template.root.matrix
+    for sym in template.symmetries:
+        states = {n: part_states[sym.leaves[n]] for n in part_states if sym.leaves.get(n, n) in part_states}
+        out.append((quaternion_from_matrix(R @ M.T @ sym.turn @ M), states))
+    return out
+
+
+def pose_errors(pred, gt, template=None):
+    """``(rotation error in degrees, part-state errors per leaf)`` of the
+    object record ``pred`` (a result's ``object``) against ``gt`` (gt.json's
+    ``object``), both at the one of :func:`symmetric_poses` of ``pred``
+    nearest the truth in rotation: a pose the image cannot tell from the
+    truth's is not an error.  Without ``template`` (or for a template
+    without symmetries) the plain errors."""
+    poses = symmetric_poses(template, pred["rotation"], pred.get("part_states", {})) if template is not None else \
+        [(pred["rotation"], pred.get("part_states", {}))]
+    errors = [rotation_error_deg(q, gt["rotation"]) for q, _ in poses]
+    k = int(np.argmin(errors))
+    return errors[k], part_state_errors(poses[k][1], gt.get("part_states", {}), gt.get("joint_types", {}))
+
+
+@lru_cache(maxsize=None)
+def category_template(category):
+    """The template of a benchmark category, or None for another name."""
+    from ..templates.template import CATEGORIES, load_template
+
+    return load_template(category) if category in CATEGORIES else None
+
+
 def translation_error_cm(t_pred, t_gt, scale=1.0):
     return 100.0 * scale * float(np.linalg.norm(np.asarray(t_pred, float) - np.asarray(t_gt, float)))
 
@@ -268,7 +313,10 @@ def evaluate_sample(pred, gt, n=CHAMFER_POINTS, seed=0):
     ``object.primitives``, ``object.part_states``, ``object.rotation``,
     ``object.translation``.  A model missing from ``pred`` gives None for its
     metrics.  ``part_state_error`` is the mean over the leaves (degrees for
-    revolute, cm for prismatic joints), ``part_state_errors`` per leaf.
+    revolute, cm for prismatic joints), ``part_state_errors`` per leaf.  The
+    rotation error, the flip and the part states are scored at the pose
+    nearest the truth among those the category's template cannot tell apart
+    (:func:`pose_errors`).
     """
     scale = height_scale(gt)
     row = {k: None for k in METRICS}
@@ -282,11 +330,12 @@ def evaluate_sample(pred, gt, n=CHAMFER_POINTS, seed=0):
     if po.get("primitives"):
         row["object_chamfer_cm"] = chamfer_cm(po["primitives"], go["primitives"], scale, n, seed)
         if "rotation" in po:
-            row["rotation_error_deg"] = rotation_error_deg(po["rotation"], go["rotation"])
+            row["rotation_error_deg"], errs = pose_errors(po, go, category_template(gt.get("category")))
             row["flip"] = bool(is_flip(row["rotation_error_deg"]))
+        else:
+            errs = part_state_errors(po.get("part_states", {}), go.get("part_states", {}), go.get("joint_types", {}))
         if "translation" in po:
             row["translation_error_cm"] = translation_error_cm(po["translation"], go["translation"], scale)
-        errs = part_state_errors(po.get("part_states", {}), go.get("part_states", {}), go.get("joint_types", {}))
         row["part_state_errors"] = errs
         row["part_state_error"] = float(np.mean(list(errs.values()))) if errs else None
     row["contact_accuracy"], row["hands_clear"] = contact_scores(pred, gt)

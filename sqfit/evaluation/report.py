@@ -58,7 +58,7 @@ def read_results(folder) -> list:
 
 
 CACHE = ".eval-cache"  # per-sample metrics, keyed by the result's and the GT's bytes and SCORES
-SCORES = "5"  # the version of what a row holds: change it when the scoring changes
+SCORES = "6"  # the version of what a row holds: change it when the scoring changes
 
 
 def _score(task):

@@ -93,6 +93,35 @@ def _direction(v, where):
     return a / np.linalg.norm(a)
 
 
+@dataclass(frozen=True)
+class Symmetry:
+    """A half turn of an object's root that leaves the object's shape as it
+    was, its leaves exchanged as ``leaves`` says: two poses the image cannot
+    tell apart (the cardboard box turned about its up axis, the front flap
+    where the back flap was)."""
+
+    turn: np.ndarray  # (3, 3) rotation, template frame
+    leaves: dict  # leaf name -> the leaf whose state it takes (every leaf)
+
+
+def _parse_symmetry(d, template, leaves):
+    """The :class:`Symmetry` of a ``symmetries`` record ``{"half_turn":
+    axis, "swap": [[leaf, leaf], ...]}``, its leaves checked: each pair of
+    the same joint type, no leaf in two pairs."""
+    where = f"template {template}: symmetries"
+    a = _direction(d.get("half_turn"), f"{where}: half_turn")
+    mapping = {n: n for n in leaves}
+    for pair in d.get("swap", []):
+        if len(pair) != 2 or any(n not in leaves for n in pair) or len({*pair}) != 2:
+            raise ValueError(f"{where}: each swap must name two different leaves of {sorted(leaves)}, got {pair!r}")
+        if leaves[pair[0]].joint.type != leaves[pair[1]].joint.type:
+            raise ValueError(f"{where}: swapped leaves {pair!r} must have the same joint type")
+        if any(mapping[n] != n for n in pair):
+            raise ValueError(f"{where}: leaf in two swaps: {pair!r}")
+        mapping[pair[0]], mapping[pair[1]] = pair[1], pair[0]
+    return Symmetry(turn=2.0 * np.outer(a, a) - np.eye(3), leaves=mapping)
+
+
 def _parse_joint(d, kind, where):
     if d is None:
         return Joint("free", center=np.zeros(3))
@@ -202,6 +231,8 @@ class Template:
         self.keypoints = {
             k: (v["part"], np.asarray(v["point"], float)) for k, v in data.get("keypoints", {}).items()
         }
+        leaves = {p.name: p for p in parts[1:]}
+        self.symmetries = tuple(_parse_symmetry(d, self.name, leaves) for d in data.get("symmetries", []))
 
     # structure ---------------------------------------------------------------
     @property
