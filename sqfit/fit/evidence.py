@@ -10,6 +10,7 @@ import numpy as np
 
 from ..observe import maps as image_maps
 from ..templates.human import COCO17
+from ..templates.template import moving_leaves
 from .contact import HANDLE_INTERACTIONS, contact_probabilities, gate_values, handle_inputs
 from .context import handle_leaves
 from .scene import floor_from_human, hoi_statistics
@@ -174,6 +175,10 @@ def conditions(obs, options, template, human_fitted, part_labels=None, regressio
     up axis (stages upright_pose and upright_mask)."""
     stats = hoi_statistics().get(template.name) if template is not None else None
     flags = options.flags
+
+    def moving():
+        return moving_leaves(template, flags.rigid, options.unseen_hinge_ratio)
+
     tests = {
         "human": lambda: human_fitted,
         "object_up": lambda: object_up is not None,
@@ -189,13 +194,13 @@ def conditions(obs, options, template, human_fitted, part_labels=None, regressio
         "contact_category": lambda: bool(stats) and bool(stats.get("contact")),
         "watch_category": lambda: bool(stats) and not stats.get("contact"),
         "handle_category": lambda: (template is not None and template.interaction in HANDLE_INTERACTIONS
-                                    and bool(handle_leaves(template)) and not flags.rigid),
+                                    and bool({p.name for p in handle_leaves(template)} & set(moving()))),
         "stands_on_floor": lambda: template is not None and stands_on_floor(template),
         "off_floor": lambda: template is not None and not stands_on_floor(template),
         "object_keypoints": lambda: flags.object_keypoints and obs.object_keypoints is not None,
         "joint_stage": lambda: options.joint_stage,
         "object_optimised": lambda: flags.optimise_object,
         "regression": lambda: regression is not None and template is not None and bool(template.leaves),
-        "moving_parts": lambda: template is not None and bool(template.leaves) and not flags.rigid,
+        "moving_parts": lambda: template is not None and bool(moving()),
     }
     return lambda name: bool(tests[name]())

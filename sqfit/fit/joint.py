@@ -9,6 +9,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..templates.template import moving_leaves
 from . import evidence, recipes
 from .context import HumanPose, ObjectPose, TermContext
 from .evidence import conditions
@@ -64,8 +65,8 @@ def fit_joint(h, ph, t, po, obs, options, search):
     holds = conditions(obs, options, t, ph is not None, labels, regression)
     uses = recipes.active_terms(stage, holds, options.weights)
     obj_free = {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz", *(f"{t.root.name}.{a}" for a in ("sx", "sy", "sz"))}
-    if not options.flags.rigid and not (search is not None and search.parts_held):
-        obj_free |= {f"{p.name}.q" for p in t.leaves}
+    if not (search is not None and search.parts_held):
+        obj_free |= {f"{n}.q" for n in moving_leaves(t, options.flags.rigid, options.unseen_hinge_ratio)}
     Qo = free_params(po, obj_free)
     Qh = free_params(ph, {"rot_x", "rot_y", "rot_z", "tx", "ty", "tz"}) if ph is not None else None
     ev = evidence.StageEvidence(obs, options, stage, part_labels=labels, human=ph, regression=regression, template=t,

@@ -183,8 +183,9 @@ def regression_vector(space, regression, R):
     part states (translation zero)."""
     z = space.start(R, np.zeros(3))
     z[6:9] = np.clip(regression.log_scale, space.lo[6:9], space.hi[6:9])
-    if not space.rigid:
-        z[9:] = [regression.part_states[n] for n in space.leaves]
+    for k, n in enumerate(space.leaves):
+        if n not in space.held:
+            z[9 + k] = regression.part_states[n]
     return z
 
 
@@ -407,6 +408,8 @@ def _finish(search, loss, z, options, t0, n_hypotheses, regression):
     check_depth(P, "object", options)
     info = {"evaluations": search.evals, "seconds": time.perf_counter() - t0, "success": True,
             "message": "", "hypotheses": n_hypotheses, "loss": float(loss)}
+    if search.space.held and not search.space.rigid:
+        info["unseen_hinges"] = sorted(search.space.held)  # held at their common states: no image shows them
     if regression is not None:
         info["regression"] = regression.to_dict()
     return P, info, search

@@ -26,6 +26,7 @@ from ..geometry.placement import yaw as yaw_matrix
 from ..geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle
 from ..render.fast import render_labels
 from ..templates.articulated import Parameter, Parameters
+from ..templates.template import moving_leaves
 from .context import ObjectPose, TermContext
 from .problem import NumericInputs
 from .terms import TERMS, sum_of_squares
@@ -42,6 +43,9 @@ class SearchSpace:
     def __init__(self, template, options, rigid=False):
         self.t = template
         self.rigid = rigid
+        # the leaves the search holds at their common states: every one when rigid, else the unseen hinges
+        moving = moving_leaves(template, rigid, options.unseen_hinge_ratio)
+        self.held = frozenset(p.name for p in template.leaves if p.name not in moving)
         # the template's size range and the fit's depth range bound the search
         lo_s, hi_s = (math.log(s) for s in template.scale_range)
         z0, z1 = options.depth_range
@@ -56,7 +60,7 @@ class SearchSpace:
         self.leaves = [p.name for p in template.leaves]
         for n in self.leaves:
             j = template.part(n).joint
-            P.add(Parameter(f"{n}.q", j.common, *j.limits, vary=not rigid))
+            P.add(Parameter(f"{n}.q", j.common, *j.limits, vary=n not in self.held))
         self.params = P
         self.names = P.names(varying_only=False)
         self.lo = np.array([p.min for p in P])
@@ -69,7 +73,8 @@ class SearchSpace:
 
     def indices(self, *groups):
         """Indices of the parameters in ``groups`` that the search may change."""
-        return [k for k, g in enumerate(self.group_of) if g in groups and not (self.rigid and g == "joints")]
+        held = {f"{n}.q" for n in self.held}
+        return [k for k, (n, g) in enumerate(zip(self.names, self.group_of)) if g in groups and n not in held]
 
     def steps(self, steps):
         """Initial steps per parameter from ``((group, step), ...)``."""
@@ -96,7 +101,7 @@ class SearchSpace:
                 v[f"{p.name}.{ax}"] = math.exp(float(z[6 + k]))
         for k, n in enumerate(self.leaves):
             j = self.t.part(n).joint
-            v[f"{n}.q"] = j.common if self.rigid else float(np.clip(z[9 + k], *j.limits))
+            v[f"{n}.q"] = j.common if n in self.held else float(np.clip(z[9 + k], *j.limits))
         return v
 
     def to_params(self, z, base=None):
@@ -109,7 +114,7 @@ class SearchSpace:
             for k, ax in enumerate(_SCALES):
                 P.set(f"{p.name}.{ax}", math.exp(z[6 + k]), clip=True)
         for k, n in enumerate(self.leaves):
-            P.set(f"{n}.q", self.t.part(n).joint.common if self.rigid else z[9 + k], clip=True)
+            P.set(f"{n}.q", self.t.part(n).joint.common if n in self.held else z[9 + k], clip=True)
         return P
 
     def from_params(self, P):

@@ -453,3 +453,36 @@ def load_template(name: str) -> Template:
 def template_from_file(path) -> Template:
     """A template from a JSON file of the same format (e.g. ``sqfit convert``'s)."""
     return Template(json.loads(Path(path).read_text()))
+
+
+def unseen_hinges(template, ratio):
+    """The revolute leaves whose hinge no image shows: the root is narrower
+    across the joint's axis than ``ratio`` times the leaf (0: none).
+
+    The door's root is a post 15 cm across and its leaf 90 cm: the image
+    shows where the leaf is turned to, but hardly how that turn splits
+    between the post's and the hinge's, so a fit cannot tell the hinge's
+    angle from the image.  Widths are each part's largest half extent along
+    the template axes across the joint's axis (at the rest pose).
+
+    >>> unseen_hinges(load_template("door"), 0.5), unseen_hinges(load_template("laptop"), 0.5)
+    (('door',), ())
+    """
+    root = np.abs(template.root.matrix) @ template.root.size
+    out = []
+    for p in template.leaves:
+        across = np.abs(p.joint.axis) < 0.5
+        if p.joint.type == "revolute" and across.any():
+            leaf = np.abs(p.matrix) @ p.size
+            if root[across].max() < ratio * leaf[across].max():
+                out.append(p.name)
+    return tuple(out)
+
+
+def moving_leaves(template, rigid, ratio):
+    """The leaves a fit moves: none when ``rigid``, else every leaf but the
+    :func:`unseen_hinges` (at ``ratio``), which stay at their common states."""
+    if rigid:
+        return ()
+    unseen = unseen_hinges(template, ratio)
+    return tuple(p.name for p in template.leaves if p.name not in unseen)
