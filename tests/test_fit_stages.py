@@ -901,22 +901,23 @@ def test_a_far_person_fitted_too_near_does_not_drag_a_car_door_with_it():
 def test_a_hinge_no_image_shows_stays_at_its_common_state():
     """The door's root is a post a sixth of its leaf's width across the
     hinge: the image shows where the leaf is turned to, not how that splits
-    between the post and the hinge.  The search holds the hinge at its
-    common state (no hypothesis, scan or refinement moves it), and so does
-    the whole fit; with ``unseen_hinge_ratio=0`` the hinge is searched
-    again."""
+    between the post and the hinge.  With ``unseen_hinge_ratio=0.5`` the
+    search holds the hinge at its common state (no hypothesis, scan or
+    refinement moves it), and so does the whole fit; by default (0) the
+    hinge is searched."""
     from sqfit.templates.template import moving_leaves, unseen_hinges
 
     assert [c for c in sqfit.categories() if unseen_hinges(sqfit.load_template(c), 0.5)] == ["door"]
     s, t, P = clean_object_scene("door", 1)
     common = t.part("door").joint.common
     assert abs(P["door.q"].value - common) > 0.1  # the truth is elsewhere
-    held = object_search(t, s).space
+    held = object_search(t, s, unseen_hinge_ratio=0.5).space
     assert held.held == {"door"} and held.indices("joints") == []
     assert held.to_params(held.from_params(P))["door.q"].value == common
-    free = object_search(t, s, unseen_hinge_ratio=0.0).space
+    free = object_search(t, s).space
     assert free.held == set() and len(free.indices("joints")) == 1
     assert moving_leaves(t, False, 0.0) == ("door",) and moving_leaves(t, True, 0.0) == ()
-    r = sqfit.fit(s.image, s.masks, "door", s.keypoints, s.camera)
+    r = sqfit.fit(s.image, s.masks, "door", s.keypoints, s.camera, unseen_hinge_ratio=0.5)
     assert r.success and r.part_states["door"] == pytest.approx(common)
     assert r.stages["object"]["unseen_hinges"] == ["door"]
+    assert "unseen_hinges" not in sqfit.fit(s.image, s.masks, "door", s.keypoints, s.camera).stages["object"]

@@ -104,8 +104,9 @@ class FitOptions:
     regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
     regressor_model: str = ""  # a model file of sqfit train-regressor ("" = the shipped model)
     regressor_mass: float = 0.9  # the search tries the regressor's most probable yaws until they hold this mass ...
-    unseen_hinge_ratio: float = 0.5  # a revolute leaf whose root is narrower across its axis than this times
-    # the leaf (the door's post) stays at its common state: no image shows its hinge (templates.unseen_hinges; 0: off)
+    unseen_hinge_ratio: float = 0.0  # a revolute leaf whose root is narrower across its axis than this times
+    # the leaf (the door's post at 0.5) stays at its common state: no image shows its hinge (templates.unseen_hinges;
+    # 0: off, the default: at 0.5 the doors of the report seed 6543 were placed worse; docs/fitting.md)
     part_prior_min_spread: float = 0.05  # floor of the regressor's part-state spread (fraction of the range)
     regressor_min_yaws: int = 4  # ... and at least this many
     person_prior_px: float = 150.0  # the search's priors from the person (recipes.PERSON_PLACED) weigh
