@@ -48,3 +48,26 @@ def test_score_reads_coverage_and_flips_from_the_json():
     s = calibration.summarise([inside, half, out])
     assert s["depth"]["cover90"] == pytest.approx(2 / 3) and s["depth"]["cover50"] == pytest.approx(1 / 3)
     assert s["flip"]["brier"] == pytest.approx(0.0)
+
+
+def test_a_symmetric_box_turned_onto_its_twin_is_not_flipped():
+    """The cardboard box turned half about its up axis is the same box:
+    not flipped against the truth, for the calibration as for the
+    evaluation; the door turned the same way is."""
+    import sqfit
+    from sqfit.geometry.rotations import axis_angle_from_matrix, matrix_from_axis_angle, matrix_from_quaternion
+    from sqfit.posterior.posterior import flipped, front_directions
+
+    R = matrix_from_axis_angle([3.0, 0.2, 0.0])
+    twin = axis_angle_from_matrix(R @ matrix_from_axis_angle([0.0, np.pi, 0.0]))
+    box, door = sqfit.load_template("cardboard"), sqfit.load_template("door")
+    np.testing.assert_allclose(front_directions(box), [[0, 0, 1], [0, 0, -1]], atol=1e-12)
+    assert len(front_directions(door)) == 1 and len(front_directions()) == 1
+    assert not flipped(twin, R[:, 2], front_directions(box)) and flipped(twin, R[:, 2], front_directions(door))
+    assert flipped(np.array([twin, np.zeros(3)]), R[:, 2]).shape == (2,)
+    gt = json.loads((sample_path() / "samples" / "laptop_0001" / "gt.json").read_text())
+    post = _posterior_about(gt, 0.0, 0.2)
+    post["reference"][:3] = axis_angle_from_matrix(
+        matrix_from_quaternion(gt["object"]["rotation"]) @ matrix_from_axis_angle([0.0, np.pi, 0.0])).tolist()
+    assert calibration.score(post, gt)["flipped"]  # a laptop has no twin
+    assert not calibration.score(post, {**gt, "category": "cardboard"})["flipped"]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..geometry.rotations import matrix_from_quaternion
-from .posterior import YAW, fronts, unwrap
+from .posterior import YAW, flipped, front_directions, unwrap
 
 #: The groups that calibration reports, and which parameters belong to them.
 GROUPS = ("depth", "yaw", "part_states", "scale")
@@ -68,15 +68,18 @@ def score(post, gt) -> dict:
     """One result's calibration row from its ``posterior`` JSON and its
     gt.json: ``inside`` ``{parameter: (in the 50% interval, in the 90%
     interval)}``, ``flip_probability``, ``flipped`` (the best fit's front
-    more than 90 degrees from the truth's), ``mass_on_truth`` (the weight
-    of the modes facing the truth's way), ``ess_min`` and
+    more than 90 degrees from the truth's, and so that of every pose the
+    template's symmetries make look the same: :func:`flipped`),
+    ``mass_on_truth`` (the weight of the modes facing the truth's way),
+    ``ess_min`` and
     ``best_mode_object_chamfer_cm`` (the heaviest mode's mean pose against
     the truth)."""
     from ..evaluation import metrics
 
     from ..templates.template import load_template
 
-    root = load_template(gt["category"]).root.name
+    template = load_template(gt["category"])
+    root, directions = template.root.name, front_directions(template)
     names = [*post["parameters"], YAW]
     t = truth(gt["object"], names, root)
     t[YAW] = unwrap(t[YAW], post["yaw_reference"])
@@ -87,14 +90,15 @@ def score(post, gt) -> dict:
             continue
         inside[n] = (bool(q["25%"] <= v <= q["75%"]), bool(q["5%"] <= v <= q["95%"]))
     f_gt = matrix_from_quaternion(gt["object"]["rotation"])[:, 2]
-    f_fit = fronts(post["reference"][:3])
-    mass = sum(m["weight"] for m in post["modes"] if np.dot(m["front"], f_gt) > 0)
+    mode_rot = [[m["mean"][f"rot_{a}"] for a in "xyz"] if "mean" in m else None for m in post["modes"]]
+    mass = sum(m["weight"] for m, r in zip(post["modes"], mode_rot)
+               if (not flipped(r, f_gt, directions) if r is not None else np.dot(m["front"], f_gt) > 0))
     best = max(post["modes"], key=lambda m: m["weight"])
     cd = metrics.chamfer_cm(mode_records(best["mean"], gt["category"]), gt["object"]["primitives"],
                             metrics.height_scale(gt))
     return {"inside": inside, "flip_probability": float(post["flip_probability"]),
             "best_mode_object_chamfer_cm": float(cd),
-            "flipped": bool(f_fit @ f_gt < 0), "mass_on_truth": float(mass),
+            "flipped": bool(flipped(post["reference"][:3], f_gt, directions)), "mass_on_truth": float(mass),
             "ess_min": float(min(post["ess"].values())) if post["ess"] else None}
 
 

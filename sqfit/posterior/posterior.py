@@ -25,6 +25,29 @@ def fronts(rotvecs):
     return matrix_from_axis_angle(np.asarray(rotvecs, float))[..., :, 2]
 
 
+def front_directions(template=None):
+    """The template-frame directions an object's front may point along
+    and look the same: +z, and +z turned by each of the template's
+    symmetries (the cardboard box's half turn about its up axis adds -z).
+    (k, 3); +z alone without ``template``."""
+    out = [np.array([0.0, 0.0, 1.0])]
+    for sym in getattr(template, "symmetries", ()):
+        d = sym.turn @ out[0]
+        if not any(np.allclose(d, e) for e in out):
+            out.append(d)
+    return np.array(out)
+
+
+def flipped(rotvecs, front, directions=None):
+    """Whether the object at rotation vectors (..., 3) faces away from
+    ``front`` (3,): its front more than 90 degrees from it along every one
+    of ``directions`` (:func:`front_directions`; +z alone by default), so
+    that a symmetric object turned onto its twin is not flipped."""
+    R = matrix_from_axis_angle(np.asarray(rotvecs, float))
+    dirs = front_directions() if directions is None else np.asarray(directions, float)
+    return np.all(np.einsum("...ij,kj,i->...k", R, dirs, np.asarray(front, float)) < 0, axis=-1)
+
+
 def yaw_of(rotvec):
     """The object's yaw: the angle of its front (template +z) in the
     camera's x-z plane, ``atan2(f_x, f_z)`` (radians); of one rotation
@@ -161,6 +184,7 @@ class Posterior:
         self.info = dict(info)
         self._scene = scene  # (search space, template, camera, image, human records, target) for pictures
         self._summary = summary  # the JSON form, when read back
+        self._directions = front_directions(scene["template"] if scene else None)
 
     # what the chains say ------------------------------------------------------------
     def _need_chains(self):
@@ -221,12 +245,14 @@ class Posterior:
         return unwrap(yaw_of(flat[:, :3]), float(yaw_of(self.reference[:3])))
 
     def _flipped(self, flat):
-        return fronts(flat[:, :3]) @ fronts(self.reference[:3]) < 0
+        return flipped(flat[:, :3], fronts(self.reference[:3]), self._directions)
 
     @property
     def flip_probability(self) -> float:
         """The posterior mass on the object facing the other way from the
-        best fit (its front more than 90 degrees from the fit's)."""
+        best fit (its front more than 90 degrees from the fit's, and so is
+        that of every pose its template's symmetries make look the same:
+        a cardboard box has no wrong way)."""
         if self._summary is not None:
             return float(self._summary["flip_probability"])
         return float(sum(W * self._flipped(m.flat).mean() for m, W in zip(self.mode_chains, self.weights)))
@@ -260,7 +286,8 @@ class Posterior:
                                       for k, n in enumerate([*self.names, YAW])},
                         "ess": dict(zip(self.names, m.ess.tolist())), "rhat": dict(zip(self.names, m.rhat.tolist())),
                         "acceptance": float(m.acceptance.mean()),
-                        "log_prob_max": float(m.log_prob.max()), "front": fr.tolist(), "flipped": bool(fr @ f0 < 0)})
+                        "log_prob_max": float(m.log_prob.max()), "front": fr.tolist(),
+                        "flipped": bool(flipped(mean[:3], f0, self._directions))})
         return out
 
     def best_mode(self) -> dict:
