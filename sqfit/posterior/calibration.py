@@ -90,9 +90,8 @@ def score(post, gt) -> dict:
             continue
         inside[n] = (bool(q["25%"] <= v <= q["75%"]), bool(q["5%"] <= v <= q["95%"]))
     f_gt = matrix_from_quaternion(gt["object"]["rotation"])[:, 2]
-    mode_rot = [[m["mean"][f"rot_{a}"] for a in "xyz"] if "mean" in m else None for m in post["modes"]]
-    mass = sum(m["weight"] for m, r in zip(post["modes"], mode_rot)
-               if (not flipped(r, f_gt, directions) if r is not None else np.dot(m["front"], f_gt) > 0))
+    mass = sum(m["weight"] for m in post["modes"]
+               if not flipped([m["mean"][f"rot_{a}"] for a in "xyz"], f_gt, directions))
     best = max(post["modes"], key=lambda m: m["weight"])
     cd = metrics.chamfer_cm(mode_records(best["mean"], gt["category"]), gt["object"]["primitives"],
                             metrics.height_scale(gt))

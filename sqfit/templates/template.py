@@ -146,7 +146,6 @@ def _parse_joint(d, kind, where):
     raise ValueError(f"{where}: joint type must be revolute, prismatic, ball or free, got {t!r}")
 
 
-
 def _parse_part(p, i, template, kind):
     """The :class:`Part` of the ``i``-th part record ``p`` of template
     ``template``, its fields checked."""
@@ -188,6 +187,7 @@ def _check_tree(parts, template, kind):
             )
     if np.linalg.norm(roots[0].translation) > 1e-9:
         raise ValueError(f"template {template}: the root part must sit at the origin")
+
 
 class Template:
     """A tree of superquadric parts with its joints.
