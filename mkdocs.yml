@@ -18,6 +18,7 @@ nav:
   - API reference: api.md
   - Development log: development/log.md
   - Past results: development/past-results.md
+  - Fit timings, change by change: development/fit-timings.md
 plugins:
   - search
   # the notebooks are committed without outputs and executed when the site is
