@@ -7,7 +7,7 @@ import pytest
 
 import sqfit
 from sqfit.datasets.synth import make_scene
-from sqfit.fit import FitOptions, failures, pipeline, recipes, scene
+from sqfit.fit import FitOptions, failures, joint, pipeline, recipes, scene
 from sqfit.fit import object as object_stage
 from sqfit.fit.api import check_inputs
 from sqfit.fit.context import HumanPose
@@ -167,6 +167,61 @@ def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
     assert seen["tz"] - radius - 1e-6 <= tz < seen["tz"] - 0.5 * radius  # pulled back, as far as allowed
     for ax in ("tx", "ty"):
         assert abs(r.human.params[ax].value - seen[ax]) <= radius + 1e-6
+
+
+class _LineSearch:
+    """A stand-in for the object search whose image loss is ``tx**2``."""
+
+    class space:
+        from_params = staticmethod(lambda P: P["tx"].value)
+
+    @staticmethod
+    def image_loss(z):
+        return z * z
+
+
+def _root(tx, ty=0.0):
+    from sqfit.templates.articulated import Parameter, Parameters
+
+    return Parameters([Parameter("tx", tx, -5.0, 5.0), Parameter("ty", ty, -5.0, 5.0)])
+
+
+def test_a_refused_joint_step_is_kept_as_far_as_the_image_allows():
+    """A step the rule refuses (image loss 0.04 against 0 plus slack 0.02)
+    is taken half the way (0.01 passes), the person with it; a step no
+    fraction saves leaves the search's solution."""
+    o = FitOptions()
+    assert not joint.accept_joint(_LineSearch, _root(0.0), _root(0.2), o)[0]
+    f, ph, po, after = joint.backtrack_joint(_LineSearch, _root(0.0, 1.0), _root(0.0), _root(0.0, 2.0), _root(0.2), o)
+    assert f == 0.5 and math.isclose(po["tx"].value, 0.1) and math.isclose(ph["ty"].value, 1.5)
+    assert math.isclose(after, 0.01)
+    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(1.0), o) is None  # 0.25 m still 0.0625
+    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(0.2), o.with_overrides(joint_backtrack=[])) is None
+    with pytest.raises(ValueError, match="joint_backtrack"):
+        o.with_overrides(joint_backtrack=[1.5])
+
+
+@pytest.mark.parametrize("dx, kept", [(0.1, True), (0.4, False)])
+def test_a_joint_stage_that_moves_the_object_off_its_mask_is_kept_only_part_way(monkeypatch, dx, kept):
+    """A joint stage that moves the drawer sideways off its mask: 10 cm is
+    refused but part of it kept, and the fitted object is exactly that part
+    of the way from the search's; 40 cm is refused at every fraction."""
+    s = make_scene("drawer", 2, 77, 96)
+    real, seen = pipeline.fit_joint, {}
+
+    def moved(h, ph, t, po, *a):
+        ph2, po2, info, terms = real(h, ph, t, po, *a)
+        seen["tx"] = po["tx"].value
+        return ph2, _shifted(po, dx), info, terms
+
+    monkeypatch.setattr(pipeline, "fit_joint", moved)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
+    j = r.stages["joint"]
+    assert r.success and not j["accepted"]
+    assert ("backtrack" in j) == kept
+    f = j.get("backtrack", 0.0)
+    assert f in (0.0, *FitOptions().joint_backtrack)
+    assert math.isclose(r.object.params["tx"].value - seen["tx"], f * dx, abs_tol=1e-9)
 
 
 def test_near_prior_keeps_a_watched_object_within_the_persons_reach():

@@ -99,4 +99,32 @@ def accept_joint(search, po, po2, options):
     worse than the search.  Returns ``(accepted, before, after)``."""
     before = search.image_loss(search.space.from_params(po))
     after = search.image_loss(search.space.from_params(po2))
-    return bool(after <= options.joint_accept_ratio * before + options.joint_accept_slack), before, after
+    return _passes(before, after, options), before, after
+
+
+def _passes(before, after, options):
+    return bool(after <= options.joint_accept_ratio * before + options.joint_accept_slack)
+
+
+def backtrack_joint(search, ph, po, ph2, po2, options):
+    """A refused joint stage's step taken part of the way, from the search's
+    ``(ph, po)`` toward the joint stage's ``(ph2, po2)``: the first of
+    ``options.joint_backtrack``'s fractions whose object passes the rule of
+    :func:`accept_joint`.  Returns ``(fraction, human, object, image loss)``,
+    or None if no fraction passes."""
+    before = search.image_loss(search.space.from_params(po))
+    for f in options.joint_backtrack:
+        po_f = blended(po, po2, f)
+        after = search.image_loss(search.space.from_params(po_f))
+        if _passes(before, after, options):
+            return f, (blended(ph, ph2, f) if ph2 is not None else ph), po_f, after
+    return None
+
+
+def blended(P, P2, fraction):
+    """Parameters ``fraction`` of the way from ``P``'s values to ``P2``'s
+    (the same names; ``P2``'s bounds and flags), clipped into the bounds."""
+    out = P2.copy()
+    for p in P2:
+        out.set(p.name, P[p.name].value + fraction * (p.value - P[p.name].value), clip=True)
+    return out

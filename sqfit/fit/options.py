@@ -134,6 +134,7 @@ class FitOptions:
     joint_root_rad: float = 0.35  # ... and within this of its rotation vector
     joint_accept_ratio: float = 1.1  # the joint stage is kept if its image loss is at most ratio * before + slack
     joint_accept_slack: float = 0.02
+    joint_backtrack: tuple = (0.5, 0.25)  # a refused joint stage's step taken this part of the way, the first that passes
     human_mask_min_share: float = 0.3  # the human mask stage runs when the mask has this share of the body's area
     object_min_pixels: int = 20  # an object mask smaller than this (at 256 px) fails the fit: too few to place it
     object_iou_min: float = 0.5  # an accepted object covers its mask with at least this IoU ...
@@ -201,6 +202,8 @@ class FitOptions:
             raise ValueError(f"part_scan_states must be 0 (off) or 2 states or more, got {self.part_scan_states!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
+        if not all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in self.joint_backtrack):
+            raise ValueError(f"joint_backtrack must be fractions between 0 and 1 (or empty), got {self.joint_backtrack!r}")
         for name in self.postures:
             posture(name)
 

@@ -9,7 +9,7 @@ from . import recipes
 from .evidence import conditions
 from .failures import Diverged
 from .human import fit_human
-from .joint import accept_joint, fit_joint
+from .joint import accept_joint, backtrack_joint, fit_joint
 from .object import fit_object
 
 
@@ -270,6 +270,10 @@ def _joint(h, ph, t, po, obs, options, search, result):
     result.terms.update({f"joint/{k}": v for k, v in tv.items()})
     if info["accepted"]:
         return (ph2 if ph2 is not None else ph), po2
+    part = backtrack_joint(search, ph, po, ph2, po2, options)
+    if part is None:
+        return ph, po
+    info["backtrack"], ph, po, info["image_loss_after"] = part
     return ph, po
 
 

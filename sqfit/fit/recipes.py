@@ -80,7 +80,8 @@ class Stage:
         and head) and at which scale (a Weights field).
     accept : str
         "always"; "image_not_worse": kept only if its image loss is at
-        most ``joint_accept_ratio`` times the search's plus ``joint_accept_slack``;
+        most ``joint_accept_ratio`` times the search's plus ``joint_accept_slack``,
+        else the first of the ``joint_backtrack`` fractions of its step that is;
         "lower_cost": kept only if its cost is lower than that of the
         solution it would replace, on the same problem.
     when : tuple of str
@@ -297,7 +298,8 @@ def describe(weights=None, options=None) -> str:
         terms = "<br>".join(f"`{u.term}` ({u.weight} = {getattr(weights, u.weight):g}"
                             + (f"; {', '.join(u.when)}" if u.when else "") + ")" for u in s.terms)
         budget = f"{s.solver}, {s.budget} = {getattr(options, s.budget)}"
-        keeps = {"always": "its solution", "image_not_worse": "its solution if the image is not explained worse",
+        keeps = {"always": "its solution", "image_not_worse": "its solution if the image is not explained worse, "
+                 "else the longest part of its step that does not explain it worse",
                  "lower_cost": "the person, if its cost is lower than the person's before (same problem)"}[s.accept]
         rows.append(f"| `{s.name}`{' (' + ', '.join(s.when) + ')' if s.when else ''} | {', '.join(s.free)} "
                     f"| {STARTS[s.starts]} | {terms} | {budget} | {keeps} |")
