@@ -752,3 +752,55 @@ def test_hands_front_term_alone_brings_a_touching_arm_forward():
     # the T pose's left wrist lies in the shoulders' plane: hands_front_m short
     m, s = _O.hands_front_m, _O.hands_front_scale_m
     assert problem([1.0, 0.0, 1.0]).terms(x0)["front"] == pytest.approx((m / s) ** 2)
+
+
+def test_mirrored_wrists_keep_the_pixel_and_mirror_the_arms_depth_steps():
+    from sqfit.fit.contact import mirrored_wrists
+    from sqfit.templates.human import COCO17
+
+    kp = np.zeros((17, 3))
+    kp[:, 2] = 3.0
+    for side, sx in (("left", 1.0), ("right", -1.0)):
+        kp[COCO17.index(f"{side}_shoulder")] = (0.2 * sx, -0.3, 3.0)
+        kp[COCO17.index(f"{side}_elbow")] = (0.3 * sx, -0.1, 3.2)
+        kp[COCO17.index(f"{side}_wrist")] = (0.35 * sx, 0.1, 3.5)
+    m = mirrored_wrists(kp)
+    assert m.shape == (2, 4, 3)
+    np.testing.assert_allclose(m[:, :, 2], [[3.5, 2.9, 3.1, 2.5]] * 2)  # as fitted, forearm, upper arm, both
+    for k, side in enumerate(("left", "right")):
+        w = kp[COCO17.index(f"{side}_wrist")]
+        np.testing.assert_allclose(m[k, :, :2] / m[k, :, 2:], np.tile(w[:2] / w[2], (4, 1)))  # the same pixel
+
+
+def test_contact_with_mirrored_arms_reaches_an_object_where_a_mirrored_arm_puts_the_wrist():
+    """A box where the left arm mirrored in depth puts the wrist, 60 cm from
+    the fitted wrist: with ``contact_mirrored_arms`` the left hand's
+    distance to it is the mirrored wrist's (a few cm), without it 60 cm;
+    numpy and CasADi agree."""
+    from types import SimpleNamespace
+
+    from sqfit.fit.context import HumanPose, TermContext
+    from sqfit.fit.evidence import hand_local
+    from sqfit.fit.contact import mirrored_wrists
+    from sqfit.fit.scene import human_template
+
+    h = human_template()
+    P = h.parameters()
+    P.set("tz", 3.0)
+    P.set("left_upper_arm.ry", -0.8, clip=True)  # the arm reaching out of the image plane
+    P.set("left_forearm.ry", -0.6, clip=True)
+    kp = np.asarray(HumanPose(h, P.values()).keypoints, float)
+    m = mirrored_wrists(kp)
+    k = int(np.argmax(np.abs(m[0, :, 2] - m[0, 0, 2])))
+    box = (np.array([0.05, 0.05, 0.05]), np.array([1.0, 1.0]), m[0, k] + [0.0, 0.0, 0.05], np.eye(3))
+    obj = SimpleNamespace(raw={"b": box})
+    gap = float(np.linalg.norm(m[0, k] - m[0, 0]))
+    assert gap > 0.3
+    on = TermContext(FitOptions(), human=HumanPose(h, P.values(), hand_local=hand_local(P)), object=obj)
+    off = TermContext(FitOptions(), human=HumanPose(h, P.values()), object=obj)
+    assert on.wrist_distances[0] < 0.05 < gap - 0.1 < off.wrist_distances[0]
+    x = ca.SX.sym("x", 3)
+    v = dict(P.values(), tx=x[0], ty=x[1], tz=x[2])
+    sym = TermContext(FitOptions(), human=HumanPose(h, v, hand_local=hand_local(P)), object=obj).wrist_distances
+    f = ca.Function("f", [x], [ca.vertcat(*sym)])
+    np.testing.assert_allclose(np.asarray(f([P["tx"].value, P["ty"].value, 3.0])).ravel(), on.wrist_distances, rtol=1e-9)

@@ -35,6 +35,26 @@ HANDS = ("left", "right")
 HANDLE_INTERACTIONS = ("pull_handle", "open_door", "squat")
 _WRIST = {side: COCO17.index(f"{side}_wrist") for side in HANDS}
 _ELBOW = {side: COCO17.index(f"{side}_elbow") for side in HANDS}
+_SHOULDER = {side: COCO17.index(f"{side}_shoulder") for side in HANDS}
+#: How many places :func:`mirrored_wrists` gives each wrist.
+MIRRORS = 4
+
+
+def mirrored_wrists(keypoints):
+    """Where each wrist (left, right) would be with its arm mirrored in
+    depth, (2, 4, 3) in the camera frame: as fitted, the forearm mirrored
+    (the wrist's depth through the elbow's), the upper arm mirrored (the
+    elbow's through the shoulder's, the forearm's depth step kept), and
+    both.  Each stays on its own line of sight, so its pixel is kept; no
+    image tells these apart, as a 2D keypoint gives a bone's length in
+    depth but not its sign.  ``keypoints`` (17, 3), camera frame."""
+    kp = np.asarray(keypoints, float).reshape(17, 3)
+    out = np.zeros((2, MIRRORS, 3))
+    for k, side in enumerate(HANDS):
+        zs, ze, w = kp[_SHOULDER[side], 2], kp[_ELBOW[side], 2], kp[_WRIST[side]]
+        depths = np.array([w[2], 2 * ze - w[2], w[2] + 2 * (zs - ze), 2 * zs - w[2]])
+        out[k] = w[None, :] * (np.maximum(depths, 0.1 * w[2]) / w[2])[:, None]
+    return out
 
 
 def person_height_px(obs):

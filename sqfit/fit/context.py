@@ -98,11 +98,12 @@ class HumanPose(_Posed):
     for the body's kinematics when only the root moves from the pose they
     were taken at (numbers only)."""
 
-    def __init__(self, template, values, floor_point=None, root_keypoints=None):
+    def __init__(self, template, values, floor_point=None, root_keypoints=None, hand_local=None):
         self.template = template
         self.values = values
         self._floor_point = floor_point
         self._root_keypoints = root_keypoints
+        self._hand_local = hand_local
 
     @cached_property
     def keypoints(self):
@@ -115,6 +116,18 @@ class HumanPose(_Posed):
     @cached_property
     def wrists(self):
         return [self.keypoints[i] for i in WRISTS]
+
+    @cached_property
+    def hands(self):
+        """Per hand (left, right), the places its wrist may be: the wrist
+        alone, or with ``hand_local`` ((2 * m, 3) in the root's frame,
+        numbers or CasADi) those ``m`` places each, moving with the root."""
+        if self._hand_local is None:
+            return [[w] for w in self.wrists]
+        t, R, L = [self.values[f"t{a}"] for a in "xyz"], self.R, self._hand_local
+        pts = [tuple(t[i] + sum(R[i, j] * L[r, j] for j in range(3)) for i in range(3)) for r in range(L.shape[0])]
+        m = len(pts) // 2
+        return [pts[:m], pts[m:]]
 
     @cached_property
     def raw(self):
@@ -231,9 +244,14 @@ class TermContext:
     @cached_property
     def wrist_weights(self):
         """The wrists' :func:`~sqfit.fit.terms.formulas.surface_weights` on
-        the object, shared by :attr:`wrist_distance` and
+        the object, summed per hand over the places its wrist may be
+        (:attr:`HumanPose.hands`), shared by :attr:`wrist_distance` and
         :attr:`wrist_distances`."""
-        return terms.surface_weights(self.human.wrists, self.object.raw, self.options.contact_tau_m)
+        hands = self.human.hands
+        w = terms.surface_weights([p for h in hands for p in h], self.object.raw, self.options.contact_tau_m)
+        m = len(hands[0])
+        per_hand = [w[k * m:(k + 1) * m] for k in range(2)]
+        return [sum(ws[1:], ws[0]) for ws in per_hand]  # each hand's soft minimum over its places too
 
     @cached_property
     def wrist_distance(self):

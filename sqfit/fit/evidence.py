@@ -78,6 +78,19 @@ def _floor_local(ev):
     return {"floor_local": R.T @ (p0 - np.array([ev.human[f"t{a}"].value for a in "xyz"]))}
 
 
+def hand_local(ph):
+    """The input ``hand_local`` (2 * MIRRORS, 3): the places each wrist of
+    the fitted human ``ph`` may be (:func:`sqfit.fit.contact.mirrored_wrists`),
+    in its root's frame."""
+    from .context import HumanPose, root_matrix
+    from .contact import mirrored_wrists
+    from .scene import human_template
+
+    v = ph.values()
+    pts = mirrored_wrists(HumanPose(human_template(), v).keypoints).reshape(-1, 3)
+    return (pts - np.array([v[f"t{a}"] for a in "xyz"], float)) @ root_matrix(v)
+
+
 def part_estimates(template, regression, options):
     """The regressor's leaf states as rows ``(fraction of the range,
     spread)``, the spread floored at ``options.part_prior_min_spread``."""
@@ -124,6 +137,7 @@ _PROVIDERS = {
     "object_contour": lambda ev: contour_values(contour(ev.obs, ev.options, "object"), "object_contour",
                                                 ev.options.contour_points_object),
     "floor_local": _floor_local,
+    "hand_local": lambda ev: {"hand_local": hand_local(ev.human)},
     "contact_p": lambda ev: {"contact_p": _contact_gates(ev)},
     "pose_mean": lambda ev: {"pose_mean": pose_mean(ev.posture)},
     "object_up": lambda ev: {"object_up": np.asarray(ev.object_up, float)},

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..templates.template import moving_leaves
 from . import evidence, recipes
+from .contact import MIRRORS
 from .context import HumanPose, ObjectPose, TermContext
 from .evidence import conditions
 from .failures import check_depth
@@ -42,7 +43,8 @@ def joint_problem(h, Qh, t, Qo, uses, ev, stats):
         for p in t.leaves:  # leaves keep the root's size in the search; they follow it here too
             for a in ("sx", "sy", "sz"):
                 vo[f"{p.name}.{a}"] = vo[f"{t.root.name}.{a}"]
-        human = HumanPose(h, open_values(Qh, x[no:], inputs, "fixed_human")) if Qh is not None else None
+        hands = inputs.array("hand_local", (2 * MIRRORS, 3)) if opts.contact_mirrored_arms and Qh is not None else None
+        human = HumanPose(h, open_values(Qh, x[no:], inputs, "fixed_human"), hand_local=hands) if Qh is not None else None
         ctx = TermContext(opts, t, stats, human, ObjectPose(t, vo))
         return LeastSquares(x, blocks(uses, ctx, inputs, opts.weights), inputs)
 

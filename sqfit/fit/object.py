@@ -66,7 +66,8 @@ def make_search(t, obs, options, ph, regression=None):
     uses = recipes.active_terms(stage, holds, options.weights)
     human = None
     if ph is not None:
-        human = HumanPose(human_template(), ph.values(), floor_point=floor_from_human(ph)[0])
+        human = HumanPose(human_template(), ph.values(), floor_point=floor_from_human(ph)[0],
+                          hand_local=evidence.hand_local(ph) if options.contact_mirrored_arms else None)
     search = ObjectSearch(t, obs.camera, obs.masks["object"], obs.masks.get("human"), options, uses, human,
                           hoi_statistics().get(t.name), labels)
     search.regression = regression

@@ -157,6 +157,7 @@ class FitOptions:
     hands_front_scale_m: float = 0.05  # ... per this much short of it
     contact_sigma_m: float = 0.3  # Geman-McClure scale of the contact term
     floor_margin_m: float = 0.1  # above_floor: an object may dip this far below the person's floor for free
+    contact_mirrored_arms: bool = True  # contact and reach: each wrist also where its arm mirrored in depth puts it
     contact_depth_share: float = 0.07  # a wrist's depth error, of its depth: contact's scale and reach widen by it
     handle_sigma: float = 0.05  # Geman-McClure scale of the handle term (of the person's height in the image)
     contact_tau_m: float = 0.03  # soft-minimum scale of the distances to the object's surface (contact, reach, near)

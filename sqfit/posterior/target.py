@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from ..fit.context import HumanPose, TermContext, root_frame_keypoints, root_matrix
+from ..fit.evidence import hand_local
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
 from ..fit.terms import TERMS, sum_of_squares
@@ -171,6 +172,7 @@ class _HumanRoot:
         R0 = root_matrix(self.values)
         self.floor_local = R0.T @ (p0 - self.x0[3:])
         self.root_keypoints = root_frame_keypoints(self.t, self.values)  # only the root moves
+        self.hand_local = hand_local(human) if options.contact_mirrored_arms else None  # as the search's
         sigma = options.weights.keypoint_sigma_px * obs.scale
         self.inputs = NumericInputs({"K": obs.camera.K, "px": [1.0 / obs.scale], "keypoints": obs.keypoints,
                                      "keypoints_sigma": [sigma]})
@@ -181,7 +183,7 @@ class _HumanRoot:
         for (name, _), value in zip(HUMAN_ROOT, h):
             v[name.split(".", 1)[1]] = float(value)
         floor = np.asarray(h[3:6]) + root_matrix(v) @ self.floor_local
-        return HumanPose(self.t, v, floor_point=floor, root_keypoints=self.root_keypoints)
+        return HumanPose(self.t, v, floor_point=floor, root_keypoints=self.root_keypoints, hand_local=self.hand_local)
 
     def keypoint_energy(self, pose):
         """``0.5 * sum r^2 / noise^2`` of the keypoint term."""
