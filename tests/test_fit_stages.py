@@ -158,15 +158,23 @@ def test_joint_stage_keeps_the_human_root_near_its_own_stage(monkeypatch):
         seen.update({ax: Q[ax].value for ax in ("tx", "ty", "tz")})
         return Q, info, terms
 
+    real_joint, joint_human = pipeline.fit_joint, {}
+
+    def recorded(*a, **k):  # the joint stage's own person, kept or refused by the image rule after it
+        out = real_joint(*a, **k)
+        joint_human.update({ax: out[0][ax].value for ax in ("tx", "ty", "tz")})
+        return out
+
     monkeypatch.setattr(pipeline, "fit_human", deeper)
+    monkeypatch.setattr(pipeline, "fit_joint", recorded)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera)
-    assert r.success
-    tz = r.human.params["tz"].value
+    assert r.success and joint_human
+    tz = joint_human["tz"]
     o = FitOptions()
     radius = o.joint_root_depth_fraction * seen["tz"] + o.joint_root_slack_m
     assert seen["tz"] - radius - 1e-6 <= tz < seen["tz"] - 0.5 * radius  # pulled back, as far as allowed
     for ax in ("tx", "ty"):
-        assert abs(r.human.params[ax].value - seen[ax]) <= radius + 1e-6
+        assert abs(joint_human[ax] - seen[ax]) <= radius + 1e-6
 
 
 class _LineSearch:
