@@ -200,11 +200,13 @@ def test_a_refused_joint_step_is_kept_as_far_as_the_image_allows():
     fraction saves leaves the search's solution."""
     o = FitOptions()
     assert not joint.accept_joint(_LineSearch, _root(0.0), _root(0.2), o)[0]
-    f, ph, po, after = joint.backtrack_joint(_LineSearch, _root(0.0, 1.0), _root(0.0), _root(0.0, 2.0), _root(0.2), o)
+    f, ph, po, after = joint.backtrack_joint(_LineSearch, _root(0.0, 1.0), _root(0.0), _root(0.0, 2.0), _root(0.2),
+                                             0.0, o)
     assert f == 0.5 and math.isclose(po["tx"].value, 0.1) and math.isclose(ph["ty"].value, 1.5)
     assert math.isclose(after, 0.01)
-    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(1.0), o) is None  # 0.25 m still 0.0625
-    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(0.2), o.with_overrides(joint_backtrack=[])) is None
+    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(1.0), 0.0, o) is None  # 0.25 m still 0.0625
+    assert joint.backtrack_joint(_LineSearch, None, _root(0.0), None, _root(0.2), 0.0,
+                                 o.with_overrides(joint_backtrack=[])) is None
     with pytest.raises(ValueError, match="joint_backtrack"):
         o.with_overrides(joint_backtrack=[1.5])
 

@@ -108,13 +108,13 @@ def _passes(before, after, options):
     return bool(after <= options.joint_accept_ratio * before + options.joint_accept_slack)
 
 
-def backtrack_joint(search, ph, po, ph2, po2, options):
+def backtrack_joint(search, ph, po, ph2, po2, before, options):
     """A refused joint stage's step taken part of the way, from the search's
     ``(ph, po)`` toward the joint stage's ``(ph2, po2)``: the first of
     ``options.joint_backtrack``'s fractions whose object passes the rule of
-    :func:`accept_joint`.  Returns ``(fraction, human, object, image loss)``,
-    or None if no fraction passes."""
-    before = search.image_loss(search.space.from_params(po))
+    :func:`accept_joint` against the search's image loss ``before``.
+    Returns ``(fraction, human, object, image loss)``, or None if no
+    fraction passes."""
     for f in options.joint_backtrack:
         po_f = blended(po, po2, f)
         after = search.image_loss(search.space.from_params(po_f))

@@ -270,10 +270,10 @@ def _joint(h, ph, t, po, obs, options, search, result):
     result.terms.update({f"joint/{k}": v for k, v in tv.items()})
     if info["accepted"]:
         return (ph2 if ph2 is not None else ph), po2
-    part = backtrack_joint(search, ph, po, ph2, po2, options)
+    part = backtrack_joint(search, ph, po, ph2, po2, info["image_loss_before"], options)
     if part is None:
         return ph, po
-    info["backtrack"], ph, po, info["image_loss_after"] = part
+    info["backtrack"], ph, po, info["image_loss_kept"] = part
     return ph, po
 
 
