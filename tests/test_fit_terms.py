@@ -804,3 +804,50 @@ def test_contact_with_mirrored_arms_reaches_an_object_where_a_mirrored_arm_puts_
     sym = TermContext(FitOptions(), human=HumanPose(h, v, hand_local=hand_local(P)), object=obj).wrist_distances
     f = ca.Function("f", [x], [ca.vertcat(*sym)])
     np.testing.assert_allclose(np.asarray(f([P["tx"].value, P["ty"].value, 3.0])).ravel(), on.wrist_distances, rtol=1e-9)
+
+
+def test_the_keypoint_scale_follows_a_small_persons_torso():
+    """The keypoints' Geman-McClure scale is the weight's for a torso of
+    keypoint_torso_px or more (at 256 px) and shrinks in proportion for a
+    shorter one, down to keypoint_sigma_min_px; sitting does not shrink it as
+    it shrinks the person's height; a missing hip or keypoint_torso_px 0
+    leaves the weight as it is; the scale follows the image's size."""
+    from types import SimpleNamespace
+
+    from sqfit.fit.evidence import keypoint_sigma, torso_px
+    from sqfit.fit.human import in_posture
+    from sqfit.fit.options import Weights
+    from sqfit.templates.human import COCO17
+
+    h, cam = sqfit.load_template("human"), Camera.default(256, 256)
+    w = Weights()
+
+    def detections(name, tz=3.0, camera=cam):
+        P = in_posture(h.parameters(), h, name)
+        P.set("rot_x", np.pi)  # upright in the camera frame (y down)
+        P.set("tz", tz)
+        kp3 = np.asarray(terms.human_keypoints_3d(h, P.values()), float).reshape(17, 3)
+        return np.c_[camera.project(kp3), np.ones(17)]
+
+    def sigma(points, scale=1.0, weights=w, name="keypoint_sigma_px"):
+        return keypoint_sigma(SimpleNamespace(keypoints=points, scale=scale), weights, name)
+
+    near = detections("standing")
+    assert torso_px(near) > w.keypoint_torso_px
+    assert sigma(near) == w.keypoint_sigma_px and sigma(near, name="keypoint_sigma_wide_px") == w.keypoint_sigma_wide_px
+    k = 0.5 * w.keypoint_torso_px / torso_px(near)  # half the reference torso
+    far = detections("standing", 3.0 / k)
+    assert torso_px(far) == pytest.approx(0.5 * w.keypoint_torso_px, rel=0.02)
+    assert sigma(far) == pytest.approx(0.5 * w.keypoint_sigma_px, rel=0.02)
+    assert sigma(detections("standing", 60.0)) == w.keypoint_sigma_min_px
+    seated = detections("sitting_chair", 3.0 / k)
+    height = lambda p: np.ptp(p[:, 1])  # noqa: E731
+    assert height(seated) < 0.85 * height(far) and torso_px(seated) == pytest.approx(torso_px(far), rel=0.15)
+    assert sigma(far, weights=Weights(keypoint_torso_px=0.0)) == w.keypoint_sigma_px
+    no_hips = far.copy()
+    no_hips[[COCO17.index("left_hip"), COCO17.index("right_hip")], 2] = 0.0
+    assert torso_px(no_hips) is None and sigma(no_hips) == w.keypoint_sigma_px
+    big = detections("standing", 3.0 / k, Camera.default(512, 512))  # the same view at 512 px
+    assert sigma(big, scale=2.0) == pytest.approx(2.0 * sigma(far), rel=0.02)
+    with pytest.raises(ValueError, match="keypoint_sigma_min_px"):
+        Weights(keypoint_sigma_min_px=0.0)

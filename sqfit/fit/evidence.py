@@ -66,8 +66,39 @@ def _keypoints(ev):
     kp = ev.obs.keypoints
     if ev.stage.keypoints[0] == "rigid":
         kp = np.where(np.isin(np.arange(17), RIGID_KEYPOINTS)[:, None], kp, 0.0)
-    return {"keypoints": kp,
-            "keypoints_sigma": [getattr(ev.options.weights, ev.stage.keypoints[1]) * ev.obs.scale]}
+    return {"keypoints": kp, "keypoints_sigma": [keypoint_sigma(ev.obs, ev.options.weights, ev.stage.keypoints[1])]}
+
+
+def torso_px(keypoints):
+    """The torso's length in the image (pixels): from the midpoint of the
+    detected shoulders to that of the detected hips; None without a shoulder
+    or a hip.  Unlike the person's height, sitting, kneeling or squatting
+    does not shorten it."""
+    ok = keypoints[:, 2] > 0
+    ends = []
+    for joint in ("shoulder", "hip"):
+        idx = [COCO17.index(f"{side}_{joint}") for side in ("left", "right")]
+        idx = [i for i in idx if ok[i]]
+        if not idx:
+            return None
+        ends.append(keypoints[idx, :2].mean(axis=0))
+    return float(np.linalg.norm(ends[0] - ends[1]))
+
+
+def keypoint_sigma(obs, weights, name="keypoint_sigma_px"):
+    """The Geman-McClure scale (pixels) of the keypoints' errors: the weight
+    ``name`` (``keypoint_sigma_px`` or ``keypoint_sigma_wide_px``, at 256
+    px) for a person whose :func:`torso_px` is at least
+    ``keypoint_torso_px``, in proportion to the torso for a smaller one, not
+    below ``keypoint_sigma_min_px``.  A gross detection error on a far
+    person (12 px on a body 50 px tall) is then an outlier the scale lets
+    go, not an error to fit by moving the body nearer."""
+    sigma = getattr(weights, name)
+    torso = torso_px(obs.keypoints) if obs.keypoints is not None and weights.keypoint_torso_px > 0 else None
+    if torso is not None:
+        share = min(1.0, torso / (weights.keypoint_torso_px * obs.scale))
+        sigma = max(sigma * share, weights.keypoint_sigma_min_px)
+    return sigma * obs.scale
 
 
 def _floor_local(ev):

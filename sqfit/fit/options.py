@@ -20,8 +20,11 @@ class Weights:
 
     # the human's stages (and the joint stage's keypoints)
     keypoints: float = 1.0  # 2D keypoints, Geman-McClure, per pixel at 256 px
-    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image)
-    keypoint_sigma_wide_px: float = 32.0  # the same in the orientation and pose stages (wide basin)
+    keypoint_sigma_px: float = 8.0  # Geman-McClure scale at 256 px (scales with the image) ...
+    keypoint_sigma_wide_px: float = 32.0  # ... the same in the orientation and pose stages (wide basin) ...
+    keypoint_torso_px: float = 33.0  # ... for a torso (shoulders to hips) this long at 256 px or more; in
+    # proportion for a shorter one (a person under about 115 px tall) ...  (0: never scaled)
+    keypoint_sigma_min_px: float = 2.0  # ... and not below this (at 256 px)
     human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the posture's, per radian
     human_pose_prior: float = 2.0  # mask stage: the same, weaker
     human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
@@ -59,6 +62,12 @@ class Weights:
     above_floor: float = 20.0  # other objects: their depth below the person's floor (moves with the root)
     level_camera: float = 300.0  # a level camera: image-x component of the up axes
     shared_up: float = 300.0  # floor-standing objects: the person's and the object's up axes agree
+
+    def __post_init__(self):
+        if not self.keypoint_torso_px >= 0:
+            raise ValueError(f"keypoint_torso_px must be 0 (off) or a length in pixels, got {self.keypoint_torso_px!r}")
+        if not self.keypoint_sigma_min_px > 0:
+            raise ValueError(f"keypoint_sigma_min_px must be a positive scale in pixels, got {self.keypoint_sigma_min_px!r}")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ..fit.context import HumanPose, TermContext, root_frame_keypoints, root_matrix
-from ..fit.evidence import hand_local
+from ..fit.evidence import hand_local, keypoint_sigma
 from ..fit.problem import NumericInputs
 from ..fit.scene import floor_from_human, human_template
 from ..fit.terms import TERMS, sum_of_squares
@@ -173,7 +173,7 @@ class _HumanRoot:
         self.floor_local = R0.T @ (p0 - self.x0[3:])
         self.root_keypoints = root_frame_keypoints(self.t, self.values)  # only the root moves
         self.hand_local = hand_local(human) if options.contact_mirrored_arms else None  # as the search's
-        sigma = options.weights.keypoint_sigma_px * obs.scale
+        sigma = keypoint_sigma(obs, options.weights)
         self.inputs = NumericInputs({"K": obs.camera.K, "px": [1.0 / obs.scale], "keypoints": obs.keypoints,
                                      "keypoints_sigma": [sigma]})
         self.noise = settings.keypoint_noise_px
