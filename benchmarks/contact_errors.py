@@ -20,8 +20,10 @@ import json
 from collections import Counter, defaultdict
 from pathlib import Path
 
+from sqfit.templates.human import COCO17
+
 HANDS = ("left", "right")
-WRIST_SLOT = {"left": 9, "right": 10}  # COCO-17
+WRIST_SLOT = {side: COCO17.index(f"{side}_wrist") for side in HANDS}
 NOISE_KINDS = ("swapped", "occluded", "dropped")
 
 

@@ -148,9 +148,14 @@ def root_frame_keypoints(template, values):
     """The 17 keypoints of the human ``template`` at named numeric ``values``
     in its root's frame (17, 3): ``R^T (k - t)``, unchanged while only the
     root moves."""
-    k = np.asarray(terms.human_keypoints_3d(template, values), float)
+    return root_frame(terms.human_keypoints_3d(template, values), values)
+
+
+def root_frame(points, values):
+    """Camera-frame ``points`` (n, 3) in the frame of the root at named
+    numeric ``values``: ``R^T (p - t)``."""
     t = np.array([values[f"t{a}"] for a in "xyz"], float)
-    return (k - t) @ np.asarray(root_matrix(values), float)
+    return (np.asarray(points, float).reshape(-1, 3) - t) @ np.asarray(root_matrix(values), float)
 
 
 class ObjectPose(_Posed):

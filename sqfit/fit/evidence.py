@@ -11,9 +11,10 @@ import numpy as np
 from ..observe import maps as image_maps
 from ..templates.human import COCO17
 from ..templates.template import moving_leaves
-from .contact import HANDLE_INTERACTIONS, contact_probabilities, gate_values, handle_inputs
-from .context import handle_leaves
-from .scene import floor_from_human, hoi_statistics
+from . import terms
+from .contact import HANDLE_INTERACTIONS, contact_probabilities, gate_values, handle_inputs, mirrored_wrists
+from .context import handle_leaves, root_frame
+from .scene import floor_from_human, hoi_statistics, human_template
 from .terms.priors import stands_on_floor
 
 #: COCO keypoints of the rigid torso and head (the orientation stage).
@@ -113,13 +114,8 @@ def hand_local(ph):
     """The input ``hand_local`` (2 * MIRRORS, 3): the places each wrist of
     the fitted human ``ph`` may be (:func:`sqfit.fit.contact.mirrored_wrists`),
     in its root's frame."""
-    from .context import HumanPose, root_matrix
-    from .contact import mirrored_wrists
-    from .scene import human_template
-
     v = ph.values()
-    pts = mirrored_wrists(HumanPose(human_template(), v).keypoints).reshape(-1, 3)
-    return (pts - np.array([v[f"t{a}"] for a in "xyz"], float)) @ root_matrix(v)
+    return root_frame(mirrored_wrists(terms.human_keypoints_3d(human_template(), v)), v)
 
 
 def part_estimates(template, regression, options):
