@@ -229,11 +229,11 @@ def test_per_category_selection_and_common_samples(finished, tmp_path):
     part.mkdir()
     for i in ("laptop_0000", "door_0000"):
         d = json.loads((out / f"{i}.json").read_text())
-        d["variant"] = "iuv"
+        d["variant"] = "no_iuv"
         (part / f"{i}.json").write_text(json.dumps(d))
     rows = evaluate([out, part], ds, common=True)
     assert {k: [r["id"] for r in v] for k, v in rows.items()} == {
-        "full": ["door_0000", "laptop_0000"], "iuv": ["door_0000", "laptop_0000"]}
+        "full": ["door_0000", "laptop_0000"], "no_iuv": ["door_0000", "laptop_0000"]}
     assert len(evaluate([out, part], ds)["full"]) == 6
 
 

@@ -188,5 +188,5 @@ def test_object_only_and_human_only_images(sample):
 def test_variants_switch_terms():
     flags = lambda v: FitOptions(variant=v).flags  # noqa: E731
     assert not flags("mask_only").parts and not flags("mask_only").hoi
-    assert flags("rigid").rigid and flags("iuv").iuv and not flags("full").iuv
+    assert flags("rigid").rigid and flags("full").iuv and not flags("no_iuv").iuv and not flags("mask_only").iuv
     assert not flags("no_hoi").hoi and flags("obj_kp").object_keypoints

@@ -405,7 +405,7 @@ def test_the_search_sees_a_large_image_at_its_own_smaller_size():
     assert [view_p["gaps"][h] for h in hands] == pytest.approx([full_p["gaps"][h] for h in hands], abs=0.01)
     # this small laptop (715 px of the 1024 px image) is fitted far off and fails the mask guard,
     # which is not under test here
-    r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, variant="iuv", yaw_hypotheses=8,
+    r = sqfit.fit(s.image, s.masks, "laptop", s.keypoints, s.camera, yaw_hypotheses=8,
                   search_evals=60, object_iou_min=0.0)
     assert r.success and r.stages["object"]["evaluations"] > 0
     assert "joint/parts" in r.terms  # the IUV proxy's labels, made at 256 px, served the joint stage at 1024
@@ -507,13 +507,18 @@ def test_the_search_without_the_persons_priors_rescues_an_object_off_its_mask(mo
     monkeypatch.setattr(pipeline, "fit_object", priors_win)
     fast = dict(keep_hypotheses=1, search_evals=60, max_nfev=10, human_flip=False, joint_stage=False)
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
-    assert seen == [True, False]
+    # the search with the IUV proxy, again without it (the guard's first
+    # fallback, still with the person's priors), then without the priors
+    assert seen == [True, True, False]
     assert r.success, r.message
     assert "without the person's priors kept" in r.stages["object"]["mask_guard"]
     assert r.stages["object"]["mask_iou"] >= 0.5 and r.stages["object"]["image_only"]["mask_iou"] >= 0.5
     seen.clear()
     r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, image_fallback=False, **fast)
-    assert seen == [True] and not r.success and "object mask IoU" in r.message
+    assert seen == [True, True] and not r.success and "object mask IoU" in r.message
+    seen.clear()
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, variant="no_iuv", **fast)
+    assert seen == [True, False] and r.success, r.message
 
 
 def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
@@ -536,7 +541,7 @@ def test_the_search_is_kept_when_the_joint_stage_leaves_the_mask(monkeypatch):
 
 
 def test_the_fit_without_the_iuv_proxy_is_kept_when_the_proxy_leaves_the_mask(monkeypatch):
-    """Variant iuv: when the proxy's rounds carry the object off its mask,
+    """The default fit: when the proxy's rounds carry the object off its mask,
     the object stages run again without the proxy and their solution is
     kept; with a proxy that stays on the mask nothing runs twice."""
     s = make_scene("drawer", 2, 77, 96)
@@ -551,13 +556,13 @@ def test_the_fit_without_the_iuv_proxy_is_kept_when_the_proxy_leaves_the_mask(mo
     monkeypatch.setattr(object_stage, "proxy_rounds", lambda *a: calls.append(1) or astray(*a))
     fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, joint_stage=False,
                 image_fallback=False)
-    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, variant="iuv", **fast)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
     assert r.success, r.message
     assert calls == [1] and not r.stages["object"]["iuv_proxy"] and r.stages["with_proxy"]["mask_iou"] < 0.5
     assert "the fit without it kept" in r.stages["object"]["mask_guard"]
     assert pipeline.object_mask_iou(r.object, check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)) >= 0.5
     monkeypatch.setattr(object_stage, "proxy_rounds", lambda *a: calls.append(2) or real(*a))
-    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, variant="iuv", **fast)
+    r = sqfit.fit(s.image, s.masks, "drawer", s.keypoints, s.camera, **fast)
     assert r.success and calls == [1, 2] and r.stages["object"]["iuv_proxy"]
     assert "mask_guard" not in r.stages["object"]
 
@@ -567,12 +572,15 @@ def test_parts_the_image_edges_do_not_support_are_held_at_their_common_states():
     best layout keeps less of it than ``part_evidence_min``, the leaves are
     held at their common states through the search's last refinement and
     the joint stage; the agreement is in the result.  At 0 the gate is off;
-    variant rigid and given part masks do not use it."""
+    variant rigid, given part masks and the proxy's own labels (the
+    default fit, whose rounds use the same watershed) do not use it."""
     s = make_scene("drawer", 2, 77, 96)
     t = sqfit.load_template("drawer")
     common = {p.name: p.joint.common for p in t.leaves}
     fast = dict(keep_hypotheses=1, search_evals=30, max_nfev=10, human_flip=False, image_fallback=False)
     args = (s.image, s.masks, "drawer", s.keypoints, s.camera)
+    assert "part_evidence" not in sqfit.fit(*args, part_evidence_min=1.01, **fast).stages["object"]
+    fast["variant"] = "no_iuv"
     held = sqfit.fit(*args, part_evidence_min=1.01, **fast)  # an agreement is at most 1: always held
     ev = held.stages["object"]["part_evidence"]
     assert held.success and ev["held"] and 0.0 < ev["agreement"] <= 1.0 and "joint" in held.stages
@@ -583,10 +591,10 @@ def test_parts_the_image_edges_do_not_support_are_held_at_their_common_states():
     kept = sqfit.fit(*args, part_evidence_min=ev["agreement"] - 0.01, **fast)
     assert not kept.stages["object"]["part_evidence"]["held"]
     assert kept.part_states == pytest.approx(free.part_states)
-    assert "part_evidence" not in sqfit.fit(*args, variant="rigid", part_evidence_min=1.01, **fast).stages["object"]
+    assert "part_evidence" not in sqfit.fit(*args, part_evidence_min=1.01, **{**fast, "variant": "rigid"}).stages["object"]
     parts = {k.split("/", 1)[1]: m for k, m in s.gt_masks["parts"].items() if k.startswith("object/")}
     oracle = sqfit.fit(s.image, {**s.masks, "parts": parts}, "drawer", s.keypoints, s.camera,
-                       variant="oracle_parts", part_evidence_min=1.01, **fast)
+                       part_evidence_min=1.01, **{**fast, "variant": "oracle_parts"})
     assert "part_evidence" not in oracle.stages["object"]
     with pytest.raises(ValueError, match="part_evidence_min"):
         FitOptions(part_evidence_min=-0.5)

@@ -174,7 +174,7 @@ def fit(image, masks, category, keypoints=None, camera=None, *, variant="full", 
     camera : Camera, dict or path, optional
         Intrinsics; the documented default camera if None.
     variant : str
-        full, mask_only, rigid, iuv, no_hoi, obj_kp, oracle_parts, regressor_only
+        full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, regressor_only
         or no_regressor (:data:`sqfit.fit.recipes.VARIANTS`).
     options : FitOptions, optional
         Settings and weights; ``**overrides`` replace single fields

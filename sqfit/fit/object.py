@@ -355,7 +355,7 @@ def parts_evidence(search, z, obs, options):
     Returns ``{"agreement": a, "held": a < part_evidence_min}``, or None
     when the gate is off (``part_evidence_min`` 0), the object has no moving
     parts, its parts are held anyway (variant rigid), its part labels are
-    given (part masks) or already the proxy's (variant iuv), or it renders
+    given (part masks) or already the proxy's (the default), or it renders
     nothing inside its mask."""
     from ..observe.maps import image_edges, proxy_agreement
 

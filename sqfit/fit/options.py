@@ -89,7 +89,7 @@ class FitOptions:
     >>> FitOptions(variant="best")
     Traceback (most recent call last):
     ...
-    ValueError: variant must be one of full, mask_only, rigid, iuv, no_hoi, obj_kp, oracle_parts, regressor_only, no_regressor, got 'best'
+    ValueError: variant must be one of full, mask_only, rigid, no_iuv, no_hoi, obj_kp, oracle_parts, regressor_only, no_regressor, got 'best'
     """
 
     variant: str = "full"
@@ -108,7 +108,7 @@ class FitOptions:
     search_coarse_evals: int = 20  # ... with this many NLopt evaluations each
     search_evals: int = 150  # NLopt evaluations per kept hypothesis
     part_scan_states: int = 5  # before that, each moving part tried at this many states over its range (0: not)
-    proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage (variant iuv)
+    proxy_rounds: int = 2  # IUV proxy re-segmentations during the object stage (not in variants no_iuv, mask_only)
     human_flip: bool = True  # try the 180-degree flipped body orientation too
     regressor: bool = True  # start the object search from the feature regressor (variant no_regressor: off)
     regressor_model: str = ""  # a model file of sqfit train-regressor ("" = the shipped model)

@@ -20,8 +20,8 @@ The stages run in the order of :data:`STAGES`
 4. ``object_search``: NLopt on the fast renderer over rotation hypotheses
    (the front/back flip among them; the feature regressor,
    :mod:`sqfit.regressor`, says which yaws to try and the size and part
-   states to start from), then the best few refined; in variant ``iuv``
-   the learned-free IUV proxy re-segments the mask between rounds.
+   states to start from), then the best few refined, the learned-free IUV proxy re-segmenting the mask
+   between rounds (not in variants ``no_iuv`` and ``mask_only``).
    Variant ``regressor_only`` places the regressor's estimate on the mask
    instead and stops there.
 5. ``upright_pose`` and ``upright_mask`` (off by default,
@@ -241,15 +241,14 @@ PERSON_PLACED = (*PERSON_PRIORS, "search_floor")
 @dataclass(frozen=True)
 class Variant:
     """Switches of a variant: part evidence (given part masks), the IUV
-    proxy (only in variant ``iuv``: off by default, chosen on a development
-    seed; docs/results.md has what it is worth on the report seed), the
-    HOI family (front, contact, reach, near, hoi), rigid parts held at
+    proxy (on by default; off in variants ``no_iuv`` and ``mask_only``;
+    docs/fitting.md says why it is on), the HOI family (front, contact, reach, near, hoi), rigid parts held at
     their common state, 2D object keypoints, the regressor's hypotheses,
     and whether the object is optimised at all (regressor_only: the
     regressor's estimate, placed on the mask, is the answer)."""
 
     parts: bool = True
-    iuv: bool = False
+    iuv: bool = True
     hoi: bool = True
     rigid: bool = False
     object_keypoints: bool = False
@@ -260,9 +259,9 @@ class Variant:
 #: The paper's table and ablations.
 VARIANTS = {
     "full": Variant(),
-    "mask_only": Variant(parts=False, hoi=False),
+    "mask_only": Variant(parts=False, iuv=False, hoi=False),
     "rigid": Variant(rigid=True),
-    "iuv": Variant(iuv=True),
+    "no_iuv": Variant(iuv=False),
     "no_hoi": Variant(hoi=False),
     "obj_kp": Variant(object_keypoints=True),
     "oracle_parts": Variant(),
