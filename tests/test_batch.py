@@ -235,6 +235,12 @@ def test_per_category_selection_and_common_samples(finished, tmp_path):
     assert {k: [r["id"] for r in v] for k, v in rows.items()} == {
         "full": ["door_0000", "laptop_0000"], "no_iuv": ["door_0000", "laptop_0000"]}
     assert len(evaluate([out, part], ds)["full"]) == 6
+    (part / "door_0000.json").unlink()  # no_iuv failed on it: the full fit is left out too
+    (part / f"door_0000{ERROR}").write_text(json.dumps({"kind": "fit", "message": "Diverged: far",
+                                                         "result": {"variant": "no_iuv"}}))
+    rows = evaluate([out, part], ds, fitted_by_all=True)
+    assert {k: [r["id"] for r in v] for k, v in rows.items()} == {"full": ["laptop_0000"], "no_iuv": ["laptop_0000"]}
+    assert [r["id"] for r in evaluate([out, part], ds, common=True)["no_iuv"]] == ["door_0000", "laptop_0000"]
 
 
 def crash_on_bad(root, split, sample_id, variant, options):

@@ -229,7 +229,7 @@ def _cmd_eval(args, parser) -> int:
     if isinstance(ds, PhotoFolder):
         return _eval_without_truth(args, dataset, category)
     rows = evaluate(args.results, dataset, args.split, common=args.common, workers=args.workers,
-                    progress=not args.quiet)
+                    progress=not args.quiet, fitted_by_all=args.fitted_by_all)
     if not rows:
         parser.error("no results found in " + ", ".join(args.results))
     text = format_report(rows, args.format)
@@ -439,6 +439,8 @@ def _add_eval(sub):
                    help="processes computing the metrics (default: all cores; results are cached in RESULTS/.eval-cache)")
     e.add_argument("--common", action="store_true",
                    help="only the samples every variant has a result or failure for (compare like with like)")
+    e.add_argument("--fitted-by-all", action="store_true",
+                   help="only the samples every variant fitted (a failure leaves the sample out of every variant)")
     e.set_defaults(func=_cmd_eval, parser=e)
 
 

@@ -134,7 +134,7 @@ def _scores(tasks, workers, progress=False):
 
 
 def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, common=False, workers=None,
-             progress=False) -> dict:
+             progress=False, fitted_by_all=False) -> dict:
     """Score the results in ``folders`` against ``dataset``.  Returns
     ``{label: rows}``; a label is the variant, with the folder name added when
     two folders hold the same variant.  A row has the metrics of
@@ -142,7 +142,9 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, co
     ``success``, ``seconds``, ``visible_fraction_object``, ``message``.
     ``common``: keep only the samples that every label has (a result or a
     failure), so that variants run on different subsets compare like with
-    like."""
+    like.  ``fitted_by_all``: keep only the samples that every label fitted,
+    so that a failure of one variant does not leave out of its means a
+    sample the others fit badly."""
     import os
 
     ds = Dataset(dataset, split)
@@ -175,8 +177,9 @@ def evaluate(folders, dataset, split="test", n_points=metrics.CHAMFER_POINTS, co
         row["visible_fraction_object"] = gt.get("scene", {}).get("visible_fraction_object")
         row["folder"] = str(folder)
         by_label.setdefault(label, []).append(row)
-    if common and by_label:
-        shared = set.intersection(*({r["id"] for r in rows} for rows in by_label.values()))
+    if (common or fitted_by_all) and by_label:
+        shared = set.intersection(*({r["id"] for r in rows if r["success"] or not fitted_by_all}
+                                    for rows in by_label.values()))
         by_label = {k: [r for r in rows if r["id"] in shared] for k, rows in by_label.items()}
     for label, rows in by_label.items():
         rows.sort(key=lambda r: r["id"])
