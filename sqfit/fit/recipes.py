@@ -20,8 +20,9 @@ The stages run in the order of :data:`STAGES`
 4. ``object_search``: NLopt on the fast renderer over rotation hypotheses
    (the front/back flip among them; the feature regressor,
    :mod:`sqfit.regressor`, says which yaws to try and the size and part
-   states to start from), then the best few refined, the learned-free IUV proxy re-segmenting the mask
-   between rounds (not in variants ``no_iuv`` and ``mask_only``).
+   states to start from), then the best few refined, the learned-free IUV
+   proxy re-segmenting the mask between rounds (not in variants
+   ``no_iuv`` and ``mask_only``).
    Variant ``regressor_only`` places the regressor's estimate on the mask
    instead and stops there.
 5. ``upright_pose`` and ``upright_mask`` (off by default,
@@ -242,8 +243,8 @@ PERSON_PLACED = (*PERSON_PRIORS, "search_floor")
 class Variant:
     """Switches of a variant: part evidence (given part masks), the IUV
     proxy (on by default; off in variants ``no_iuv`` and ``mask_only``;
-    docs/fitting.md says why it is on), the HOI family (front, contact, reach, near, hoi), rigid parts held at
-    their common state, 2D object keypoints, the regressor's hypotheses,
+    docs/fitting.md says why it is on), the HOI family (front, contact,
+    reach, near, hoi), rigid parts held at their common state, 2D object keypoints, the regressor's hypotheses,
     and whether the object is optimised at all (regressor_only: the
     regressor's estimate, placed on the mask, is the answer)."""
 
