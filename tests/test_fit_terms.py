@@ -132,7 +132,22 @@ def test_interpenetration_term_penalises_only_points_inside():
 
 
 def test_scale_and_pose_priors():
-    assert terms.scale_prior_residuals([0.0, np.log(1.2)]) == [0.0, np.log(1.2)]
+    logs = [0.0, np.log(1.2), np.log(0.9)]
+    r = terms.scale_prior_residuals(logs)
+    assert r == logs  # at share 1, the log scales themselves ...
+    split = terms.scale_prior_residuals(logs, 1.0 - 1e-12)  # ... and the split's squares sum to theirs there
+    assert sum(v * v for v in split) == pytest.approx(sum(v * v for v in logs))
+    # the proportions cost less at a lower share; the overall size costs the same
+    assert sum(v * v for v in terms.scale_prior_residuals(logs, 0.25)) < sum(v * v for v in r)
+    same = [np.log(1.1)] * 3  # a uniformly larger object has no proportions to weigh
+    def cost(logs, share=1.0):
+        return sum(v * v for v in terms.scale_prior_residuals(logs, share))
+    assert cost(same, 0.25) == pytest.approx(cost(same))
+    x = ca.SX.sym("x", 3)  # numpy and CasADi give the same numbers
+    f = ca.Function("f", [x], terms.scale_prior_residuals([x[0], x[1], x[2]], 0.25))
+    assert np.ravel(f(logs)).tolist() == pytest.approx(terms.scale_prior_residuals(logs, 0.25))
+    with pytest.raises(ValueError, match="scale_aspect_share"):
+        FitOptions(scale_aspect_share=-1.0)
     assert terms.pose_prior_residuals({"a": 0.5}, ["a"], [0.1], [0.2]) == [pytest.approx(2.0)]
 
 

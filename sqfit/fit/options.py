@@ -152,6 +152,7 @@ class FitOptions:
     object_iou_margin_px: float = 3.0  # the human mask, grown by this at 256 px, may hide the object's silhouette
     object_iou_tolerance_px: float = 2.0  # the guard's IoU forgives boundaries off by this (px at 256 px)
     # the terms' scales
+    scale_aspect_share: float = 1.0  # scale_prior: the weight of the proportions against the overall size's
     pose_prior_std_rad: float = 1.0  # the pose prior's spread
     postures: tuple = ("standing", "sitting_chair", "sitting_floor", "kneeling", "squatting", "bending",
                        "reaching_up")  # the pose prior's means (sqfit/templates/data/postures.json), each tried
@@ -210,6 +211,8 @@ class FitOptions:
             raise ValueError(f"person_prior_px must be 0 (off) or a height in pixels, got {self.person_prior_px!r}")
         if self.part_scan_states == 1 or self.part_scan_states < 0:
             raise ValueError(f"part_scan_states must be 0 (off) or 2 states or more, got {self.part_scan_states!r}")
+        if not self.scale_aspect_share >= 0.0:
+            raise ValueError(f"scale_aspect_share must be 0 or more (1: every axis alike), got {self.scale_aspect_share!r}")
         if not self.postures:
             raise ValueError("postures must name at least one posture")
         if not all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in self.joint_backtrack):

@@ -157,9 +157,19 @@ def part_prior_residuals(states, limits, estimates):
     return [((q - lo) / (hi - lo) - u) / s for q, (lo, hi), (u, s) in zip(states, limits, estimates)]
 
 
-def scale_prior_residuals(log_scales):
-    """Log scale factors toward 1 (the template's real-world size)."""
-    return list(log_scales)
+def scale_prior_residuals(log_scales, aspect_share=1.0):
+    """Log scale factors toward 1 (the template's real-world size), split
+    into the overall size (their mean, ``sqrt(n)`` times it) and the
+    proportions (each less the mean, ``sqrt(aspect_share)`` times it).  At
+    ``aspect_share`` 1 the squares sum to ``sum(log_scales^2)``; below 1 the
+    proportions, which the silhouette shows, are freer than the size, which
+    trades against the depth.  At 1 these are the log scales themselves."""
+    if aspect_share == 1.0:
+        return list(log_scales)
+    n = len(log_scales)
+    mean = sum(log_scales) / n
+    w = math.sqrt(aspect_share)
+    return [math.sqrt(n) * mean] + [w * (v - mean) for v in log_scales]
 
 
 def level_residuals(R):

@@ -29,7 +29,7 @@ def pose_prior(ctx, inputs):
 @register("scale_prior")
 def scale_prior(ctx, inputs):
     """The object's log scale factors toward the template's real-world size."""
-    return f.scale_prior_residuals(list(ctx.object.log_scale))
+    return f.scale_prior_residuals(list(ctx.object.log_scale), ctx.options.scale_aspect_share)
 
 
 @register("part_prior")
