@@ -21,9 +21,10 @@ term that the truth loses most on against the fitted object (its
 weighted value at the truth refined less at the fit); then how many
 scenes the truth refined ends lower than the search's best (a better
 search would find it) and, over the others (the loss itself prefers
-another pose), how often each term is the one the truth loses most on.  The truth's leaves take its
-root's size, as the search's do, so the truth is not exactly representable:
-a per-part size differs by up to a fifth in ``sqfit synth``.
+another pose), how often each term is the one the truth loses most on.
+The truth's leaves take its root's size, as the search's do, so the truth
+is not exactly representable: a per-part size differs by up to a fifth in
+``sqfit synth``.
 """
 
 import argparse
@@ -39,9 +40,9 @@ from sqfit.cli.main import parse_pairs
 from sqfit.datasets import load
 from sqfit.fit import FitOptions
 from sqfit.fit.api import check_inputs
-from sqfit.fit.object import make_search, person_weighted, regression_of, search_view
+from sqfit.fit.object import make_search, person_weighted, proxy_labels, regression_of, search_view, uses_proxy
 from sqfit.fit.scene import human_template
-from sqfit.observe.maps import image_edges, iuv_proxy_labels
+from sqfit.observe.maps import image_edges
 
 
 def weighted_terms(search, z):
@@ -59,9 +60,8 @@ def scene_terms(s, fit, opts):
     search = make_search(t, view, options, ph, regression_of(t, obs, options))
     sp = search.space
     z_fit = sp.from_params(t.parameters_at(fit["object"]["parameters"]))
-    if search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0 and t.leaves:
-        search.part_labels = iuv_proxy_labels(image_edges(view.image), view.masks["object"], search.render(z_fit),
-                                              erode_px=options.proxy_erode_px)
+    if uses_proxy(search, options):
+        search.part_labels = proxy_labels(search, z_fit, image_edges(view.image), view, options)
     z_true = sp.from_params(t.parameters_at(s.gt["object"]["parameters"]))
     free = np.arange(len(z_true))
     z_ref, _ = search.optimise(z_true, free, options.search_evals, sp.steps(options.search_steps))
@@ -104,9 +104,9 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|")
     for sid, off, ls, lf, lt, worst, by in rows:
         print(f"| {sid} | {off:.0f} | {ls:.3f} | {lf:.3f} | {lt:.3f} | {worst} | {by:+.3f} |")
-    print(f"\nthe truth refined lower than the search's best: {lower} of {len(rows)}; where it is not, the term "
-          "it loses most on: "
-          + ", ".join(f"{k} {v}" for k, v in losers.most_common()))
+    counts = ", ".join(f"{k} {v}" for k, v in losers.most_common())
+    print(f"\nthe truth refined lower than the search's best: {lower} of {len(rows)}; "
+          f"where it is not, the term it loses most on: {counts}")
 
 
 if __name__ == "__main__":

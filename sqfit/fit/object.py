@@ -263,15 +263,31 @@ def refine(search, hyps, options):
     return full_fits(search, coarse_fits(search, hyps, options)[: options.keep_hypotheses], options)
 
 
+def uses_proxy(search, options):
+    """Whether the object search re-segments its mask with the IUV proxy:
+    no part labels given, the variant's proxy on, rounds to run, leaves to
+    label."""
+    return (search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0
+            and bool(search.t.leaves))
+
+
+def proxy_labels(search, z, edges, obs, options):
+    """The IUV proxy's part labels of the object mask, seeded by the part
+    layout that ``z`` renders (``edges``: ``observe.maps.image_edges`` of
+    ``obs.image``)."""
+    from ..observe.maps import iuv_proxy_labels
+
+    return iuv_proxy_labels(edges, obs.masks["object"], search.render(z), erode_px=options.proxy_erode_px)
+
+
 def proxy_rounds(search, refined, full, steps, obs, options):
     """The learned-free IUV proxy: segment the object mask along image edges,
     seeded by the best hypothesis' part layout, then refit the best two."""
-    from ..observe.maps import image_edges, iuv_proxy_labels
+    from ..observe.maps import image_edges
 
     edges = image_edges(obs.image)
     for _ in range(options.proxy_rounds):
-        search.part_labels = iuv_proxy_labels(edges, obs.masks["object"], search.render(refined[0][1]),
-                                              erode_px=options.proxy_erode_px)
+        search.part_labels = proxy_labels(search, refined[0][1], edges, obs, options)
         cand = sorted((search.optimise(z, full, options.search_evals // 2, steps) for _, z in refined[:2]),
                       key=lambda a: a[1])
         refined = [(cand[0][1], cand[0][0])] + refined[1:]
@@ -309,7 +325,7 @@ def fit_object(t, obs, options, ph=None):
         return _finish(search, best_v, best_z, options, t0, 1, regression)
     hyps = search_starts(search, options, regression)
     refined, full, steps = refine(search, hyps, options)
-    use_proxy = search.part_labels is None and options.flags.iuv and options.proxy_rounds > 0 and t.leaves
+    use_proxy = uses_proxy(search, options)
     if use_proxy:
         refined = proxy_rounds(search, refined, full, steps, obs, options)
     best_v, best_z = refined[0]

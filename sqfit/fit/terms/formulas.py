@@ -160,10 +160,11 @@ def part_prior_residuals(states, limits, estimates):
 def scale_prior_residuals(log_scales, aspect_share=1.0):
     """Log scale factors toward 1 (the template's real-world size), split
     into the overall size (their mean, ``sqrt(n)`` times it) and the
-    proportions (each less the mean, ``sqrt(aspect_share)`` times it).  At
-    ``aspect_share`` 1 the squares sum to ``sum(log_scales^2)``; below 1 the
-    proportions, which the silhouette shows, are freer than the size, which
-    trades against the depth.  At 1 these are the log scales themselves."""
+    proportions (each less the mean, ``sqrt(aspect_share)`` times it),
+    whose squares sum to ``sum(log_scales^2)`` at ``aspect_share`` 1 (where
+    the log scales themselves are returned).  Below 1 the proportions, which
+    the silhouette shows, are freer than the size, which trades against the
+    depth."""
     if aspect_share == 1.0:
         return list(log_scales)
     n = len(log_scales)
