@@ -770,7 +770,9 @@ def test_a_human_mask_that_lost_most_of_the_person_is_not_trusted():
     """The human mask stage runs only when the mask's area is at least
     human_mask_min_share of the body the pose stage fitted to the keypoints:
     a mask eroded to a sliver (a segmenter that missed a small person) would
-    pull the person away to shrink into it."""
+    pull the person away to shrink into it.  At the default mask weights the
+    pull is small; it shows at four times them (the weights before they were
+    lowered, and what a user who raises them gets)."""
     s = make_scene("drawer", 1, 77, 128)
     obs = check_inputs(s.image, s.masks, "drawer", s.keypoints, s.camera)
     _, info, tv = _human_depth_error(s, obs)
@@ -784,7 +786,7 @@ def test_a_human_mask_that_lost_most_of_the_person_is_not_trusted():
     err, info, tv = _human_depth_error(s, cut)
     assert info["human_mask_share"] < 0.3 and not info["human_mask_stage"]
     assert not any(k.startswith("human_silhouette") for k in tv)
-    trusted, _, tv = _human_depth_error(s, cut, human_mask_min_share=0.0)
+    trusted, _, tv = _human_depth_error(s, cut, human_mask_min_share=0.0, human_silhouette=0.05, human_coverage=0.2)
     assert any(k.startswith("human_silhouette") for k in tv)
     assert err + 0.05 < trusted  # the sliver, trusted, sends the person farther off its true depth
 

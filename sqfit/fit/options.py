@@ -27,9 +27,10 @@ class Weights:
     keypoint_sigma_min_px: float = 2.0  # ... and not below this (at 256 px)
     human_pose_prior_strong: float = 8.0  # pose stage: joint angles toward the posture's, per radian
     human_pose_prior: float = 2.0  # mask stage: the same, weaker
-    human_silhouette: float = 0.05  # human samples outside human | object masks, per pixel at 256 px
+    human_silhouette: float = 0.0125  # human samples outside human | object masks, per pixel at 256 px (weak: a
+    # mask's boundary error moves all its points together and would outvote the keypoints on the person's depth)
     silhouette_sigma_px: float = 8.0  # Geman-McClure scale of the human's silhouette distances at 256 px
-    human_coverage: float = 0.2  # human mask contour points away from the model, per pixel at 256 px
+    human_coverage: float = 0.05  # human mask contour points away from the model, per pixel at 256 px (as weak)
     hands_front: float = 4.0  # pose and mask stages: a touching hand in front of the shoulders, per hand's contact p
     # the object search (fractions of the object mask's area, metres for the priors)
     search_silhouette: float = 1.0  # model pixels outside the object mask that the human does not hide
